@@ -1,0 +1,5 @@
+import sys
+
+from meshstudy.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""HTTP layer: thin FastAPI routers, auth and load-or-404 dependencies, the app factory."""

@@ -1,0 +1,72 @@
+"""The one command-line entry point, ``meshstudy``.
+
+Each subcommand lives in ``meshstudy.commands.<name>``, a module with ``register(subparsers)`` that adds its
+parser and sets ``func(args) -> int``. Heavy imports happen inside ``func``, so ``meshstudy --help`` is fast.
+A user's mistake (any :class:`~meshstudy.errors.MeshstudyError`, a missing file, a bad option) is one line
+on stderr and exit status 2; a bug still shows its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+from typing import NoReturn
+
+from meshstudy import __version__
+from meshstudy.errors import MeshstudyError
+
+# Order of the subcommands in --help. A module that does not exist yet is simply not offered.
+COMMAND_MODULES = ("metrics", "distort", "extract", "generate", "serve", "db", "report", "benchmark")
+
+EXIT_USER_ERROR = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (argparse prints the usage block first by default)."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+        sys.exit(EXIT_USER_ERROR)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="meshstudy",
+        description="Perception studies of small visual differences between conforming 3D meshes.",
+    )
+    parser.add_argument("--version", action="version", version=f"meshstudy {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(f"meshstudy.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"meshstudy.commands.{name}":
+                continue
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USER_ERROR
+    try:
+        return int(args.func(args) or 0)
+    except MeshstudyError as exc:
+        sys.stderr.write(f"meshstudy {args.command}: error: {exc}\n")
+        return EXIT_USER_ERROR
+    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
+        sys.stderr.write(f"meshstudy {args.command}: error: {exc.strerror}: {exc.filename}\n")
+        return EXIT_USER_ERROR
+    except KeyboardInterrupt:
+        sys.stderr.write("meshstudy: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

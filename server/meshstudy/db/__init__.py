@@ -1,0 +1,1 @@
+"""Database: SQLAlchemy 2 tables, engine and session setup, Alembic migrations."""

@@ -1,0 +1,124 @@
+"""Registry of distortions: name -> (version, parameter model, function).
+
+A distortion function has the signature ``func(vertices, faces, params, rng, mask) -> new_vertices``:
+- ``vertices`` (n, 3) float64 and ``faces`` (m, 3) int64 are read-only; the function returns a NEW (n, 3)
+  float64 array and never changes faces or vertex order, so the result conforms to its input;
+- ``params`` is an instance of the distortion's pydantic model (``extra="forbid"``), already validated;
+- ``rng`` is a ``numpy.random.Generator`` made from the stimulus seed: the only source of randomness;
+- ``mask`` (n,) bool is the region the distortion may move; vertices outside it must keep their position
+  (:meth:`Distortion.apply` enforces and checks this).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ValidationError
+
+from meshstudy.errors import MeshstudyError, UnknownNameError
+
+DistortionFunc = Callable[[np.ndarray, np.ndarray, Any, np.random.Generator, np.ndarray], np.ndarray]
+
+
+class DistortionParameterError(MeshstudyError, ValueError):
+    """Parameters that the distortion does not accept; the message lists what is allowed."""
+
+
+@dataclass(frozen=True)
+class Distortion:
+    name: str
+    version: str
+    params_model: type[BaseModel]
+    func: DistortionFunc
+    description: str
+    family: str = field(default="")
+
+    def validate_params(self, params: Mapping[str, Any] | BaseModel | None) -> BaseModel:
+        """Return validated parameters, or raise :class:`DistortionParameterError` naming the problem."""
+        if isinstance(params, self.params_model):
+            return params
+        raw = dict(params or {}) if not isinstance(params, BaseModel) else params.model_dump()
+        try:
+            return self.params_model.model_validate(raw)
+        except ValidationError as exc:
+            allowed = ", ".join(
+                f"{k} ({_describe(f)})" for k, f in self.params_model.model_fields.items()
+            )
+            problems = "; ".join(
+                f"{'.'.join(str(p) for p in e['loc']) or 'params'}: {e['msg']}" for e in exc.errors()
+            )
+            raise DistortionParameterError(
+                f"distortion '{self.name}': {problems}. Allowed parameters: {allowed}"
+            ) from None
+
+    def apply(
+        self,
+        vertices: np.ndarray,
+        faces: np.ndarray,
+        params: Mapping[str, Any] | BaseModel | None = None,
+        *,
+        seed: int | np.random.Generator | None = 0,
+        mask: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Apply the distortion and return new vertices (n, 3) float64; inputs are never modified."""
+        p = self.validate_params(params)
+        v = np.array(vertices, dtype=np.float64, copy=True)
+        v.flags.writeable = False
+        f = np.array(faces, dtype=np.int64, copy=True)
+        f.flags.writeable = False
+        m = np.ones(len(v), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if m.shape != (len(v),):
+            raise ValueError(f"region mask has shape {m.shape}, expected ({len(v)},)")
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        out = np.array(self.func(v, f, p, rng, m), dtype=np.float64)
+        if out.shape != v.shape:
+            raise RuntimeError(f"distortion '{self.name}' returned shape {out.shape}, expected {v.shape}")
+        out[~m] = v[~m]  # the region is a promise: nothing outside it moves
+        return out
+
+
+def _describe(field_info: Any) -> str:
+    ann = getattr(field_info.annotation, "__name__", str(field_info.annotation))
+    default = field_info.default
+    return f"{ann}, default {default!r}" if default is not None and str(default) != "PydanticUndefined" else ann
+
+
+_REGISTRY: dict[str, Distortion] = {}
+
+
+def register(
+    name: str, version: str, params_model: type[BaseModel], description: str, family: str = ""
+) -> Callable[[DistortionFunc], DistortionFunc]:
+    """Decorator registering ``func`` as distortion ``name`` at ``version``."""
+
+    def deco(func: DistortionFunc) -> DistortionFunc:
+        if name in _REGISTRY:
+            raise RuntimeError(f"distortion '{name}' registered twice")
+        _REGISTRY[name] = Distortion(name, version, params_model, func, description, family or name)
+        return func
+
+    return deco
+
+
+def get(name: str) -> Distortion:
+    """The registered distortion ``name``; :class:`UnknownNameError` listing the known names otherwise."""
+    _load_all()
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise UnknownNameError(
+            f"unknown distortion '{name}'; known distortions: {', '.join(sorted(_REGISTRY))}"
+        ) from None
+
+
+def all_distortions() -> dict[str, Distortion]:
+    _load_all()
+    return dict(sorted(_REGISTRY.items()))
+
+
+def _load_all() -> None:
+    # Importing the package imports every family module, each of which registers itself.
+    import meshstudy.distortions  # noqa: F401

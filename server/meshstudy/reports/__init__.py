@@ -1,0 +1,1 @@
+"""Reports: stats results as HTML (with figures), CSV and JSON."""

@@ -1,0 +1,1 @@
+"""Statistics: arrays in, numbers out (MOS, confidence intervals, screening, correlations)."""

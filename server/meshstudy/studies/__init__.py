@@ -1,0 +1,1 @@
+"""Study definitions: the config schema, stimulus generation and per-participant playlists."""
