@@ -41,8 +41,8 @@ def to_glb(
         )
     else:
         n = vertex_normals(v, f) if normals is None else np.asarray(normals, dtype=np.float64)
-        colors = None if vertex_colors is None else _as_rgba8(np.asarray(vertex_colors))
-        mesh = trimesh.Trimesh(v, f, vertex_normals=n, vertex_colors=colors, process=False)
+        vcolors = None if vertex_colors is None else _as_rgba8(np.asarray(vertex_colors))
+        mesh = trimesh.Trimesh(v, f, vertex_normals=n, vertex_colors=vcolors, process=False)
     data = mesh.export(file_type="glb", include_normals=True)
     assert isinstance(data, bytes)  # trimesh returns bytes for binary formats
     return data
