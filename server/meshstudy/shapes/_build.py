@@ -73,8 +73,8 @@ def voxel_surface(occupied: np.ndarray, subdivisions: int) -> tuple[np.ndarray, 
     occ = np.pad(np.asarray(occupied, dtype=bool), 1)
     s = int(subdivisions)
     quads: list[np.ndarray] = []  # (q, 4, 3) integer lattice corners, counter-clockwise seen from outside
-    u, w = np.meshgrid(np.arange(s), np.arange(s), indexing="ij")
-    u, w = u.reshape(-1), w.reshape(-1)
+    grid_u, grid_w = np.meshgrid(np.arange(s), np.arange(s), indexing="ij")
+    u, w = grid_u.reshape(-1), grid_w.reshape(-1)
     for d in range(3):
         a, b = (d + 1) % 3, (d + 2) % 3
         ea, eb = np.eye(3, dtype=np.int64)[a], np.eye(3, dtype=np.int64)[b]
