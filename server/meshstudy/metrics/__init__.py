@@ -1,0 +1,73 @@
+"""Objective metrics between a reference mesh and distorted variants (definitions: docs METRICS.md).
+
+- :func:`compute` scores one conforming pair; :class:`Reference` precomputes everything reference-only and
+  scores many variants of one model (what stimulus generation does).
+- :func:`all_metrics` / :func:`get` give each metric's name, version, element kind, description, reference.
+- :func:`surface_compute` gives the sampled ``hausdorff`` / ``surface_rms`` for meshes that need not conform.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import numpy.typing as npt
+
+from meshstudy.metrics.reference import Diagnostics, Evaluation, Reference
+from meshstudy.metrics.registry import MetricInfo, MetricInputError, all_metrics, conforming_metrics, get
+from meshstudy.metrics.surface import surface_distances
+
+__all__ = [
+    "Diagnostics",
+    "Evaluation",
+    "MetricInfo",
+    "MetricInputError",
+    "Reference",
+    "all_metrics",
+    "compute",
+    "conforming_metrics",
+    "get",
+    "surface_compute",
+]
+
+
+def compute(
+    ref_vertices: npt.ArrayLike,
+    dist_vertices: npt.ArrayLike,
+    faces: npt.ArrayLike,
+    metrics: Iterable[str] | str | None = None,
+    *,
+    E: float = 1.0,
+    nu: float = 0.0,
+) -> dict[str, float]:
+    """Metric values of one conforming pair: name -> float (NaN when undefined).
+
+    ``ref_vertices``, ``dist_vertices``: (n, 3); ``faces``: (m, 3) shared; ``metrics``: names or None for
+    every conforming metric. For many variants of one model build a :class:`Reference` once instead.
+    """
+    return Reference(ref_vertices, faces, E=E, nu=nu).compute(dist_vertices, metrics)
+
+
+def surface_compute(
+    ref_vertices: npt.ArrayLike,
+    ref_faces: npt.ArrayLike,
+    dist_vertices: npt.ArrayLike,
+    dist_faces: npt.ArrayLike,
+    *,
+    samples: int = 100_000,
+    seed: int = 0,
+) -> dict[str, float]:
+    """``hausdorff`` and ``surface_rms`` between two meshes of any connectivity (seeded sampling)."""
+    from meshstudy.geometry.mesh import as_faces, as_vertices
+
+    try:
+        rv = as_vertices(ref_vertices, "reference vertices")
+        rf = as_faces(ref_faces, len(rv), "reference faces")
+        dv = as_vertices(dist_vertices, "distorted vertices")
+        df = as_faces(dist_faces, len(dv), "distorted faces")
+    except ValueError as exc:
+        raise MetricInputError(str(exc)) from None
+    if len(rf) == 0 or len(df) == 0:
+        raise MetricInputError("a mesh without faces has no surface to measure")
+    d = surface_distances(np.asarray(rv), rf, dv, df, samples=samples, seed=seed)
+    return {"hausdorff": d.hausdorff, "surface_rms": d.rms}
