@@ -13,11 +13,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
 
 from meshstudy.errors import ConfigError
 from meshstudy.studies.protocol import Method, OrderRules, Phases, QualityControl, Rendering, Scale
-from meshstudy.studies.stimuli import ModelSpec
+from meshstudy.studies.stimuli import ModelSpec, check_unique_model_ids
 
 MODELS_DIR_ENV = "MESHSTUDY_MODELS_DIR"
 
@@ -37,6 +37,17 @@ class StudyConfig(BaseModel):
     order: OrderRules = Field(default_factory=OrderRules)
     quality: QualityControl = Field(default_factory=QualityControl)
     rendering: Rendering = Field(default_factory=Rendering)
+    _source: str = PrivateAttr(default="<config>")  # the file it was read from, for error messages
+
+    @field_validator("models")
+    @classmethod
+    def _unique_model_ids(cls, value: list[ModelSpec]) -> list[ModelSpec]:
+        return check_unique_model_ids(value)
+
+    @property
+    def source(self) -> str:
+        """Where the config was read from (a file path, or ``<config>``), for error messages."""
+        return self._source
 
 
 def format_validation_error(source: str, exc: ValidationError) -> str:
@@ -55,9 +66,11 @@ def parse_study_config(data: Any, source: str = "<config>") -> StudyConfig:
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: a study config must be a mapping with 'id', 'title' and 'models'")
     try:
-        return StudyConfig.model_validate(data)
+        config = StudyConfig.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(source, exc)) from None
+    config._source = source
+    return config
 
 
 def load_study_config(path: str | os.PathLike[str]) -> StudyConfig:
