@@ -47,8 +47,14 @@ def check_sampling(samples: int, seed: int) -> tuple[int, int]:
 
 
 def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, rng: np.random.Generator) -> np.ndarray:
-    """``count`` points (count, 3) uniformly distributed by area on the triangles ``faces`` of ``vertices``."""
-    tri = vertices[faces]
+    """``count`` points (count, 3) uniformly distributed by area on the triangles ``faces`` of ``vertices``.
+
+    Each face is first rotated so that its smallest vertex index comes first, so relabelling the corners of
+    faces cyclically gives the very same samples.
+    """
+    shift = np.argmin(faces, axis=1)
+    canonical = np.take_along_axis(faces, (shift[:, None] + np.arange(3)[None, :]) % 3, axis=1)
+    tri = vertices[canonical]
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
     total = area.sum()
     if not total > 0:

@@ -1,0 +1,199 @@
+"""Contracts every registered metric must meet, and one known answer per metric.
+
+``KNOWN`` must cover ``all_metrics()``: registering a metric without adding its known case fails the suite.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from meshstudy.errors import UnknownNameError
+from meshstudy.metrics import MetricInputError, Reference, all_metrics, compute, get
+from meshstudy.metrics.registry import conforming_metrics
+from tests.metrics.meshes import box, flat_grid, sphere
+
+Case = tuple[np.ndarray, np.ndarray, np.ndarray, float]
+
+
+def _scaled_sphere(s: float = 0.1) -> Case:
+    v, f = sphere(2)
+    return v, f, (1 + s) * v, s * s
+
+
+def _stretched_grid(s: float = 0.2) -> Case:
+    v, f = flat_grid(5)
+    w = v.copy()
+    w[:, 0] *= 1 + s
+    return v, f, w, s * s / 2
+
+
+def _lifted_grid(t: float = 0.01) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    v, f = flat_grid(5)
+    w = v.copy()
+    w[:, 2] += t  # a rigid translation along the normal
+    return v, f, w
+
+
+def _lifted_vertex_ase(v, f, w):
+    """Reference value for a normal displacement on a flat patch: ase_projected equals plain ase."""
+    return compute(v, w, f, ["ase"])["ase"]
+
+
+def _bump() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    v, f = flat_grid(4)
+    w = v.copy()
+    w[12, 2] = 0.05
+    return v, f, w
+
+
+KNOWN: dict[str, Callable[[], Case]] = {
+    "ase": _scaled_sphere,
+    "ase_weighted": _stretched_grid,  # flat: every weight is 1, so s^2 / 2 as plain ase
+    "ase_projected": lambda: (*_bump(), _lifted_vertex_ase(*_bump())),
+    "ase_projected_weighted": lambda: (*_bump(), _lifted_vertex_ase(*_bump())),
+    "ftar": lambda: (*_scaled_sphere()[:3], 1.1**2 - 1),
+    "fnvang": lambda: (*_scaled_sphere()[:3], 0.0),
+    "rms": lambda: (*_bump(), np.sqrt(0.05**2 / 25) / np.sqrt(2)),
+    "max_disp": lambda: (*_bump(), 0.05 / np.sqrt(2)),
+    "hausdorff": lambda: (*_lifted_grid(), 0.01 / np.sqrt(2)),
+    "surface_rms": lambda: (*_lifted_grid(), 0.01 / np.sqrt(2)),
+}
+
+ALL = tuple(all_metrics())
+
+
+def test_every_registered_metric_has_a_known_case():
+    assert set(KNOWN) == set(ALL), f"metrics without a known case: {set(ALL) - set(KNOWN)}"
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_known_case(name):
+    v, f, w, expected = KNOWN[name]()
+    got = Reference(v, f, samples=2000).compute(w, [name])[name]
+    assert got == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_registry_entry_is_complete(name):
+    info = get(name)
+    assert info.name == name and info.version and info.description and info.reference
+    assert info.element in ("face", "edge", "vertex", "sample")
+    assert info.conforming == (name in conforming_metrics())
+
+
+def _noisy_box():
+    v, f = box()
+    v = np.vstack([v, [[3.0, 3.0, 3.0]]])  # one unreferenced vertex: ignored, never dropped
+    w = v + 0.02 * np.random.default_rng(1).normal(size=v.shape)
+    return v, f, w
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_identity_gives_zero(name):
+    v, f, _ = _noisy_box()
+    assert Reference(v, f, samples=500).compute(v, [name])[name] == pytest.approx(0.0, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_inputs_are_not_mutated(name):
+    v, f, w = _noisy_box()
+    copies = v.copy(), f.copy(), w.copy()
+    ref = Reference(v, f, samples=500)
+    ref.compute(w, [name])
+    if get(name).element != "sample":
+        ref.per_element(w, name)
+    for a, b in zip((v, f, w), copies, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_cyclic_relabelling_of_corners_changes_nothing(name):
+    v, f, w = _noisy_box()
+    before = Reference(v, f, samples=500).compute(w, [name])[name]
+    for shift in (1, 2):
+        after = Reference(v, np.roll(f, shift, axis=1), samples=500).compute(w, [name])[name]
+        assert after == pytest.approx(before, rel=1e-10, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_scaling_both_meshes_changes_nothing(name):
+    v, f, w = _noisy_box()
+    before = Reference(v, f, samples=500).compute(w, [name])[name]
+    after = Reference(3.0 * v, f, samples=500).compute(3.0 * w, [name])[name]
+    assert after == pytest.approx(before, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_degenerate_faces_are_counted_not_crashing(name):
+    v, f, w = _noisy_box()
+    n = len(v)
+    v2 = np.vstack([v, v[0], v[0]])
+    w2 = np.vstack([w, w[0], w[0]])
+    f2 = np.vstack([f, [[0, n, n + 1]]])  # three coincident corners
+    ev = Reference(v2, f2, samples=500).evaluate(w2, [name])
+    assert ev.diagnostics.degenerate_faces == 1
+    assert np.isfinite(ev.values[name])
+
+
+@pytest.mark.parametrize("name", [n for n in ALL if get(n).element != "sample"])
+def test_per_element_form_has_the_promised_shape(name):
+    v, f, w = _noisy_box()
+    ref = Reference(v, f)
+    per = ref.per_element(w, name)
+    expected = {"face": len(f), "edge": len(ref.interior_edges), "vertex": len(v)}[get(name).element]
+    assert per.shape == (expected,) and per.dtype == np.float64
+    assert np.isfinite(per).sum() > 0
+
+
+def test_default_selection_is_every_conforming_metric():
+    v, f, w = _noisy_box()
+    assert tuple(compute(v, w, f)) == conforming_metrics()
+    assert "hausdorff" not in conforming_metrics()
+
+
+def test_unknown_metric_names_the_known_ones():
+    v, f, w = _noisy_box()
+    with pytest.raises(UnknownNameError, match="unknown metric 'asee'.*ase"):
+        compute(v, w, f, ["asee"])
+
+
+def test_distorted_mesh_of_another_size_is_refused():
+    v, f, w = _noisy_box()
+    with pytest.raises(MetricInputError, match=r"shape \(8, 3\).*\(9, 3\)"):
+        Reference(v, f).compute(w[:-1])
+
+
+@pytest.mark.parametrize(
+    ("vertices", "faces", "match"),
+    [
+        (np.zeros((3, 2)), [[0, 1, 2]], r"shape \(n, 3\)"),
+        ([[0, 0, 0], [1, 0, 0], [0, np.nan, 0]], [[0, 1, 2]], "non-finite"),
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 3]], "outside 0..2"),
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, -1, 2]], "outside 0..2"),
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.zeros((0, 3), int), "no faces"),
+        ([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1]], r"shape \(m, 3\)"),
+    ],
+)
+def test_bad_reference_input_says_what_is_wrong(vertices, faces, match):
+    with pytest.raises(MetricInputError, match=match):
+        Reference(vertices, faces)
+
+
+def test_per_face_refuses_a_metric_that_is_not_per_face():
+    v, f, w = _noisy_box()
+    with pytest.raises(MetricInputError, match="per vertex"):
+        Reference(v, f).per_face(w, "rms")
+    with pytest.raises(MetricInputError, match="no per-element form"):
+        Reference(v, f).per_element(w, "hausdorff")
+
+
+def test_many_variants_reuse_one_reference_and_match_compute():
+    v, f = sphere(2)
+    ref = Reference(v, f)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        w = v + 0.01 * rng.normal(size=v.shape)
+        assert ref.compute(w) == pytest.approx(compute(v, w, f), rel=1e-12)
