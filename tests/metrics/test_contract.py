@@ -156,7 +156,7 @@ def test_default_selection_is_every_conforming_metric():
 
 def test_unknown_metric_names_the_known_ones():
     v, f, w = _noisy_box()
-    with pytest.raises(UnknownNameError, match="unknown metric 'asee'.*ase"):
+    with pytest.raises(UnknownNameError, match=r"unknown metric 'asee'.*ase"):
         compute(v, w, f, ["asee"])
 
 

@@ -84,5 +84,5 @@ def test_hausdorff_is_symmetric_in_its_definition():
 @pytest.mark.parametrize(("samples", "seed"), [(0, 0), (-5, 0), (10, -1), (2.5, 0), (True, 0)])
 def test_bad_sampling_parameters_are_refused(samples, seed):
     v, f = sphere(0)
-    with pytest.raises(MetricInputError, match="samples|seed"):
+    with pytest.raises(MetricInputError, match=r"samples|seed"):
         surface_compute(v, f, v, f, samples=samples, seed=seed)
