@@ -174,7 +174,7 @@ def run_generation(
     for job in jobs:
         old = previous.get(job.sid)
         if old is not None and old.recipe == job.record["recipe"] and _files_intact(out, old):
-            if {k: m.version for k, m in old.metrics.items()} == current_versions:
+            if {k: m["version"] for k, m in old.metrics.items()} == current_versions:
                 records[job.sid] = old
                 stats.reused.append(job.sid)
                 continue
@@ -450,7 +450,7 @@ def _score(job: _Job, vertices: np.ndarray) -> dict[str, MetricValue]:
     info = all_metrics()
     values = _reference(job).compute(vertices)
     return {
-        name: MetricValue(version=info[name].version, value=float(v) if np.isfinite(v) else None)
+        name: {"version": info[name].version, "value": float(v) if np.isfinite(v) else None}
         for name, v in values.items()
     }
 

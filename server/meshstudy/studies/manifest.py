@@ -14,6 +14,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from typing_extensions import TypedDict
+
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from meshstudy.errors import MeshstudyError
@@ -23,11 +25,9 @@ MANIFEST_CSV = "manifest.csv"
 FORMAT_VERSION = 1
 
 
-class MetricValue(BaseModel):
-    """One metric's value for a stimulus against its model's original; None when undefined (e.g. FNVANG of a
-    planar reference)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class MetricValue(TypedDict):
+    """One metric's value for a stimulus against its model's original, a plain mapping
+    ``{"version": str, "value": float | None}``; None when undefined (e.g. FNVANG of a planar reference)."""
 
     version: str
     value: float | None
@@ -72,6 +72,11 @@ class StimulusRecord(BaseModel):
     n_faces: int
     metrics: dict[str, MetricValue]
     recipe: str
+
+    @property
+    def version(self) -> str | None:
+        """The distortion's version (alias of ``distortion_version``)."""
+        return self.distortion_version
 
 
 class ModelRecord(BaseModel):
@@ -135,7 +140,7 @@ class Manifest(BaseModel):
             ]
             for name in metric_names:
                 mv = s.metrics.get(name)
-                row.append("" if mv is None or mv.value is None else repr(mv.value))
+                row.append("" if mv is None or mv["value"] is None else repr(mv["value"]))
             writer.writerow(row)
         return out.getvalue()
 
