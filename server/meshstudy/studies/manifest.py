@@ -14,9 +14,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from typing_extensions import TypedDict
-
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from typing_extensions import TypedDict
 
 from meshstudy.errors import MeshstudyError
 
