@@ -40,19 +40,29 @@ class Distortion:
         """Return validated parameters, or raise :class:`DistortionParameterError` naming the problem."""
         if isinstance(params, self.params_model):
             return params
-        raw = dict(params or {}) if not isinstance(params, BaseModel) else params.model_dump()
+        raw = dict(params or {}) if not isinstance(params, BaseModel) else params.model_dump(by_alias=True)
         try:
             return self.params_model.model_validate(raw)
         except ValidationError as exc:
-            allowed = ", ".join(
-                f"{k} ({_describe(f)})" for k, f in self.params_model.model_fields.items()
-            )
+            allowed = self.describe_params()
             problems = "; ".join(
                 f"{'.'.join(str(p) for p in e['loc']) or 'params'}: {e['msg']}" for e in exc.errors()
             )
             raise DistortionParameterError(
                 f"distortion '{self.name}': {problems}. Allowed parameters: {allowed}"
             ) from None
+
+    def describe_params(self) -> str:
+        """Every parameter with its type, default and description, for error messages and ``--list``."""
+        return "; ".join(
+            f"{f.alias or k} ({_describe(f)}{': ' + f.description if f.description else ''})"
+            for k, f in self.params_model.model_fields.items()
+        )
+
+    def params_record(self, params: Mapping[str, Any] | BaseModel | None = None) -> dict[str, Any]:
+        """The full, validated parameter set as JSON-ready data (defaults filled in, public names), the form
+        stored with every stimulus; ``apply(v, f, record, ...)`` reproduces the stimulus from it."""
+        return self.validate_params(params).model_dump(mode="json", by_alias=True)
 
     def apply(
         self,
