@@ -1,0 +1,136 @@
+"""``meshstudy metrics REF DIST [DIST ...]``: score distorted meshes against a reference.
+
+Prints a table by default (one row per metric, one column per distorted mesh), ``--json`` (one object per
+distorted mesh keyed by metric name, a list when several) or ``--csv`` (one row per distorted mesh).
+Undefined values are ``null`` (JSON), empty (CSV) or ``undefined`` (table), with the reason on stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "metrics",
+        help="objective metrics (ASE and baselines) of distorted meshes against a reference",
+        description=(
+            "Score each DIST against REF. By default every metric that needs conforming meshes (same vertices "
+            "in the same order, same faces); hausdorff and surface_rms also work between meshes that do not "
+            "conform. Values are dimensionless (ASE is normalised by area, the distances by the reference "
+            "bounding-box diagonal)."
+        ),
+    )
+    p.add_argument("ref", metavar="REF", help="reference mesh (.off .obj .ply .stl .glb .gltf)")
+    p.add_argument("dist", metavar="DIST", nargs="+", help="distorted mesh(es) to score against REF")
+    p.add_argument(
+        "--metric", "-m", action="append", dest="metrics", metavar="NAME",
+        help="a metric to compute (repeatable); default every conforming metric; --list-metrics shows all",
+    )
+    fmt = p.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="JSON: one object per DIST (a list when several)")
+    fmt.add_argument("--csv", action="store_true", help="CSV: one row per DIST")
+    p.add_argument("--E", type=float, default=1.0, dest="young", metavar="E",
+                   help="Young's modulus of the strain energy (default 1, as the paper)")
+    p.add_argument("--nu", type=float, default=0.0, metavar="NU",
+                   help="Poisson's ratio, 0 <= nu < 0.5 (default 0, as the paper)")
+    p.add_argument("--samples", type=int, default=100_000, metavar="N",
+                   help="points sampled per surface for hausdorff / surface_rms (default 100000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the surface sampling (default 0)")
+    p.add_argument("--per-face", type=Path, metavar="OUT.csv",
+                   help="also write the per-face maps of the face metrics (one DIST only)")
+    p.set_defaults(func=run)
+
+
+def _fmt(value: float) -> str:
+    return "undefined" if math.isnan(value) else f"{value:.6g}"
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from meshstudy.geometry import check_conforming, load_mesh
+    from meshstudy.metrics import Reference, get, surface_compute
+    from meshstudy.metrics.registry import MetricInputError, resolve
+
+    names = resolve(args.metrics)
+    infos = [get(n) for n in names]
+    if args.per_face is not None and len(args.dist) != 1:
+        raise MetricInputError("--per-face writes the maps of one distorted mesh: give exactly one DIST")
+    ref_mesh = load_mesh(args.ref)
+    needs_conforming = any(i.conforming for i in infos)
+    reference = Reference(ref_mesh.vertices, ref_mesh.faces, E=args.young, nu=args.nu, samples=args.samples,
+                          seed=args.seed)
+    results: list[dict[str, float]] = []
+    for path in args.dist:
+        dist_mesh = load_mesh(path)
+        if needs_conforming:
+            check_conforming(ref_mesh, dist_mesh)
+        if needs_conforming or np.array_equal(ref_mesh.faces, dist_mesh.faces):
+            ev = reference.evaluate(dist_mesh.vertices, names)
+            values, undefined = ev.values, ev.diagnostics.undefined
+            d = ev.diagnostics
+            if d.degenerate_faces:
+                sys.stderr.write(f"meshstudy metrics: note: {args.ref}: {d.degenerate_faces} degenerate "
+                                 "reference face(s) left out of the strain sums\n")
+            if d.inconsistent_edges:
+                sys.stderr.write(f"meshstudy metrics: note: {args.ref}: {d.inconsistent_edges} edge(s) between "
+                                 "inconsistently oriented faces (orientation used as given)\n")
+        else:
+            values = surface_compute(ref_mesh.vertices, ref_mesh.faces, dist_mesh.vertices, dist_mesh.faces,
+                                     samples=args.samples, seed=args.seed)
+            undefined = {}
+        for name, reason in undefined.items():
+            sys.stderr.write(f"meshstudy metrics: {path}: {name} is undefined: {reason}\n")
+        results.append(values)
+    if args.per_face is not None:
+        _write_per_face(reference, load_mesh(args.dist[0]).vertices, names, args.per_face)
+    sys.stdout.write(_render(args, names, results))
+    return 0
+
+
+def _render(args: argparse.Namespace, names: tuple[str, ...], results: list[dict[str, float]]) -> str:
+    from meshstudy.metrics import get
+
+    if args.json:
+        objs = [{n: (None if math.isnan(r[n]) else r[n]) for n in names} for r in results]
+        return json.dumps(objs[0] if len(objs) == 1 else objs, indent=2) + "\n"
+    if args.csv:
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow(["file", *names])
+        for path, r in zip(args.dist, results, strict=True):
+            writer.writerow([path, *("" if math.isnan(r[n]) else repr(r[n]) for n in names)])
+        return out.getvalue()
+    header = ["metric", "version", *(Path(p).name for p in args.dist)]
+    rows = [[n, get(n).version, *(_fmt(r[n]) for r in results)] for n in names]
+    widths = [max(len(row[c]) for row in [header, *rows]) for c in range(len(header))]
+    lines = ["  ".join(cell.ljust(w) if c < 2 else cell.rjust(w) for c, (cell, w) in enumerate(zip(row, widths,
+             strict=True))).rstrip() for row in [header, *rows]]
+    return "\n".join(lines) + "\n"
+
+
+def _write_per_face(reference: Any, dist_vertices: Any, names: tuple[str, ...], out: Path) -> None:
+    import numpy as np
+
+    from meshstudy.metrics import get
+    from meshstudy.metrics.registry import MetricInputError
+
+    face_names = [n for n in names if get(n).element == "face"]
+    if not face_names:
+        raise MetricInputError(
+            f"--per-face needs at least one per-face metric (ase, its variants or ftar); got {', '.join(names)}"
+        )
+    maps = np.column_stack([reference.per_face(dist_vertices, n) for n in face_names])
+    with open(out, "w", newline="") as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(["face", *face_names])
+        for i, row in enumerate(maps):
+            writer.writerow([i, *("" if math.isnan(x) else repr(float(x)) for x in row)])
