@@ -1,11 +1,29 @@
 """Schema of how a study is run: method, scale, phases, order, quality control, rendering.
 
-(Skeleton: the server work fills this in.)
+Every block has defaults that reproduce the protocol of Bian, Hu and Martin (2009, section 5.1): double
+stimulus (original and processed side by side), a 0-10 scale where 0 means identical and 10 very dissimilar,
+instructions with a 0 and a 10 example, practice, the trials, a short questionnaire (whether the participant
+knows computer graphics), and the paper's rendering conditions (black background, grey untextured models, one
+white point light, diffuse and specular reflection, rotate and zoom allowed).
+
+References to stimuli (``model`` + ``variant``) are checked against the study's models by
+:mod:`meshstudy.studies.config`; the reserved variant id ``original`` means the model's unaltered mesh.
 """
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict
+import string
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+REFERENCE_VARIANT = "original"
+"""Variant name that designates a model's unaltered (reference) mesh in stimulus references."""
+
+REDIRECT_PLACEHOLDERS = frozenset({"completion_code", "session_id", "PROLIFIC_PID", "STUDY_ID", "SESSION_ID"})
+"""Names a redirect URL template may use, e.g. ``https://app.prolific.com/submissions/complete?cc={completion_code}``."""
+
+_COLOR_PATTERN = r"^#[0-9a-fA-F]{6}$"
 
 
 class _Strict(BaseModel):
@@ -13,25 +31,225 @@ class _Strict(BaseModel):
 
 
 class Method(_Strict):
-    kind: str = "double_stimulus"
+    """How stimuli are shown.
+
+    - ``double_stimulus`` (DSIS, the paper's method): reference and processed mesh side by side, one camera.
+    - ``acr_hr``: the processed mesh alone; the reference is rated like any other stimulus (hidden reference).
+    """
+
+    kind: Literal["double_stimulus", "acr_hr"] = "double_stimulus"
+    reference_side: Literal["left", "right", "counterbalanced"] = Field(
+        default="left", description="side of the reference in double stimulus; 'counterbalanced' draws it per trial"
+    )
 
 
 class Scale(_Strict):
+    """An integer rating scale; the paper's is 0 (identical) to 10 (very dissimilar)."""
+
     min: int = 0
     max: int = 10
+    labels: dict[int, str] = Field(default_factory=lambda: {0: "identical", 10: "very dissimilar"})
+
+    @model_validator(mode="after")
+    def _check_range(self) -> Scale:
+        if self.max <= self.min:
+            raise ValueError(f"scale.max ({self.max}) must be greater than scale.min ({self.min})")
+        if self.max - self.min > 100:
+            raise ValueError("a scale may have at most 101 points (max - min <= 100)")
+        outside = sorted(k for k in self.labels if not self.min <= k <= self.max)
+        if outside:
+            raise ValueError(f"scale.labels has points {outside} outside the scale {self.min}..{self.max}")
+        return self
+
+    def contains(self, score: int) -> bool:
+        return self.min <= score <= self.max
+
+
+class StimulusRef(_Strict):
+    """One stimulus of the study: a model id and a variant id (``original`` for the unaltered mesh)."""
+
+    model: str
+    variant: str = REFERENCE_VARIANT
+
+
+class TrainingExample(StimulusRef):
+    """A pair shown during the instructions with the score it stands for (the paper: 0 and 10)."""
+
+    stated_score: int
+    caption: str = ""
+
+
+class QuestionField(_Strict):
+    """One question of the final questionnaire."""
+
+    id: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+    label: str
+    kind: Literal["choice", "text", "number", "boolean"] = "text"
+    choices: list[str] | None = None
+    required: bool = True
+
+    @model_validator(mode="after")
+    def _check_choices(self) -> QuestionField:
+        if self.kind == "choice" and not self.choices:
+            raise ValueError(f"question {self.id!r} is a 'choice' question: give its 'choices'")
+        if self.kind != "choice" and self.choices is not None:
+            raise ValueError(f"question {self.id!r}: 'choices' only apply to kind 'choice'")
+        return self
+
+
+DEFAULT_CONSENT = (
+    "You are invited to take part in a study of how people perceive small differences between 3D shapes. "
+    "You will rate about a few dozen pairs of shapes; it takes about 15 minutes. Your ratings, the time you take "
+    "and how you rotate and zoom the shapes are recorded, anonymously. You may stop at any time."
+)
+DEFAULT_INSTRUCTIONS = (
+    "## Instructions\n\n"
+    "You will see two 3D shapes side by side: the original and a processed copy. Drag to rotate them, scroll "
+    "to zoom; both move together.\n\n"
+    "Rate **how different** the processed shape looks from the original, from **0 (identical)** to "
+    "**10 (very dissimilar)**. Take the time you need, but go with your first impression."
+)
+DEFAULT_FINISH = "Thank you! All your ratings are saved."
+
+
+def _default_questionnaire() -> list[QuestionField]:
+    return [
+        QuestionField(id="knows_computer_graphics", label="Do you have knowledge of computer graphics?",
+                      kind="boolean"),
+        QuestionField(id="age", label="Your age (optional)", kind="number", required=False),
+        QuestionField(id="comments", label="Comments (optional)", kind="text", required=False),
+    ]
 
 
 class Phases(_Strict):
-    consent: str = ""
+    """What the participant goes through: consent, instructions + training, practice, trials, questionnaire."""
+
+    consent_markdown: str = DEFAULT_CONSENT
+    instructions_markdown: str = DEFAULT_INSTRUCTIONS
+    training: list[TrainingExample] = Field(
+        default_factory=list, description="example pairs with their stated score (the paper: a 0 and a 10)"
+    )
+    practice: list[StimulusRef] = Field(default_factory=list, description="rated first, not analysed")
+    practice_models: list[str] = Field(
+        default_factory=list, description="models used only for training/practice, never as trials"
+    )
+    questionnaire: list[QuestionField] = Field(default_factory=_default_questionnaire)
+    finish_markdown: str = DEFAULT_FINISH
+    redirect_url_template: str | None = Field(
+        default=None,
+        description="where to send the participant at the end, e.g. "
+        "'https://app.prolific.com/submissions/complete?cc={completion_code}'",
+    )
+
+    @field_validator("redirect_url_template")
+    @classmethod
+    def _check_template(cls, value: str | None) -> str | None:
+        if value is None:
+            return None
+        if not value.startswith(("https://", "http://")):
+            raise ValueError("the redirect URL template must start with https:// (or http://)")
+        try:
+            names = {name for _, name, _, _ in string.Formatter().parse(value) if name is not None}
+        except ValueError as exc:
+            raise ValueError(f"the redirect URL template is not a valid template: {exc}") from None
+        unknown = sorted(names - REDIRECT_PLACEHOLDERS)
+        if unknown:
+            raise ValueError(
+                f"unknown placeholder(s) {unknown} in the redirect URL template; use {sorted(REDIRECT_PLACEHOLDERS)}"
+            )
+        return value
+
+    @model_validator(mode="after")
+    def _check_questions(self) -> Phases:
+        ids = [q.id for q in self.questionnaire]
+        dupes = sorted({i for i in ids if ids.count(i) > 1})
+        if dupes:
+            raise ValueError(f"questionnaire ids must be unique; repeated: {dupes}")
+        return self
 
 
 class OrderRules(_Strict):
-    seed: int = 0
+    """How each participant's playlist is drawn (see :mod:`meshstudy.studies.playlist`)."""
+
+    seed: int = Field(default=0, description="study seed, combined with each session's stored seed")
+    shuffle: bool = True
+    avoid_consecutive_model: bool = Field(default=True, description="no two trials of one model in a row if possible")
+    repetitions: int = Field(default=1, ge=1, le=10, description="how many times each stimulus is rated")
+    subset_size: int | None = Field(
+        default=None, ge=1, description="stimuli per participant; the ones with the fewest votes are given first"
+    )
+
+
+class GoldPair(StimulusRef):
+    """A pair with an obvious answer: a rating outside [min_score, max_score] flags the participant."""
+
+    min_score: int
+    max_score: int
+
+    @model_validator(mode="after")
+    def _check(self) -> GoldPair:
+        if self.max_score < self.min_score:
+            raise ValueError(f"gold pair {self.model}/{self.variant}: max_score must be >= min_score")
+        return self
+
+
+class WindowSize(_Strict):
+    width: int = Field(default=1024, ge=0)
+    height: int = Field(default=600, ge=0)
 
 
 class QualityControl(_Strict):
-    min_viewing_seconds: float = 0.0
+    """Checks that make a crowd study trustworthy; results are flagged, raw data is always kept."""
+
+    min_viewing_seconds: float = Field(default=3.0, ge=0, description="the rating buttons unlock after this time")
+    hidden_reference_per_model: int = Field(
+        default=1, ge=0, le=10, description="reference-vs-reference pairs per model (expected score near 0)"
+    )
+    gold: list[GoldPair] = Field(default_factory=list)
+    min_window: WindowSize = Field(default_factory=WindowSize)
+
+
+class Material(_Strict):
+    color: str = Field(default="#b4b4b4", pattern=_COLOR_PATTERN)
+    specular: str = Field(default="#404040", pattern=_COLOR_PATTERN)
+    shininess: float = Field(default=30.0, ge=0)
+
+
+class Light(_Strict):
+    type: Literal["point", "directional"] = "point"
+    color: str = Field(default="#ffffff", pattern=_COLOR_PATTERN)
+    intensity: float = Field(default=1.0, ge=0)
+    position: tuple[float, float, float] = (1.0, 1.0, 2.0)
+    attached_to_camera: bool = True
+
+
+class InitialView(_Strict):
+    """Camera at ``distance`` bounding-sphere radii, at azimuth/elevation in degrees around the model."""
+
+    azimuth_deg: float = 0.0
+    elevation_deg: float = 15.0
+    distance: float = Field(default=2.5, gt=0)
+
+
+class Zoom(_Strict):
+    min_distance: float = Field(default=1.2, gt=0)
+    max_distance: float = Field(default=6.0, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self) -> Zoom:
+        if self.max_distance < self.min_distance:
+            raise ValueError("rendering.zoom.max_distance must be >= min_distance")
+        return self
 
 
 class Rendering(_Strict):
-    background: str = "#000000"
+    """Passed to the viewer as is; the defaults are the paper's conditions."""
+
+    background: str = Field(default="#000000", pattern=_COLOR_PATTERN)
+    material: Material = Field(default_factory=Material)
+    light: Light = Field(default_factory=Light)
+    ambient_intensity: float = Field(default=0.15, ge=0)
+    initial_view: InitialView = Field(default_factory=InitialView)
+    zoom: Zoom = Field(default_factory=Zoom)
+    pan: bool = False
+    canvas: Literal["fill"] | WindowSize = "fill"

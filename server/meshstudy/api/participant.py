@@ -1,0 +1,60 @@
+"""Participant API (docs/http-api.md): study description, sessions, ratings, questionnaire."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Response, status
+
+from meshstudy.api.deps import DbDep, ParticipantDep
+from meshstudy.api.schemas import (
+    QuestionnaireIn,
+    QuestionnaireOut,
+    RatingIn,
+    RatingOut,
+    SessionState,
+    StartSessionIn,
+    StartSessionOut,
+    StudyPublic,
+)
+from meshstudy.services import ratings, sessions, studies
+
+router = APIRouter(prefix="/api", tags=["participant"])
+
+
+@router.get("/studies/{study_id}", response_model=StudyPublic)
+def get_study(study_id: str, db: DbDep) -> dict[str, Any]:
+    return studies.public_description(db, study_id)
+
+
+@router.post("/studies/{study_id}/sessions", response_model=StartSessionOut, status_code=status.HTTP_201_CREATED,
+             responses={200: {"model": StartSessionOut, "description": "the existing session of this PROLIFIC_PID"}})
+def start_session(study_id: str, body: StartSessionIn, db: DbDep, response: Response) -> StartSessionOut:
+    started = sessions.start_session(db, study_id, external=body.external, user_agent=body.user_agent,
+                                     screen=None if body.screen is None else body.screen.model_dump())
+    if not started.created:
+        response.status_code = status.HTTP_200_OK
+    return StartSessionOut(session_id=started.session_id, token=started.token)
+
+
+@router.get("/sessions/{session_id}", response_model=SessionState)
+def get_session(auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
+    return sessions.session_state(db, auth)
+
+
+@router.put("/sessions/{session_id}/trials/{trial_id}/rating", response_model=RatingOut,
+            status_code=status.HTTP_201_CREATED,
+            responses={200: {"model": RatingOut, "description": "the same rating again: nothing new stored"},
+                       409: {"description": "the rating id was used with another payload, or the trial is rated"}})
+def put_rating(trial_id: int, body: RatingIn, auth: ParticipantDep, db: DbDep, response: Response) -> RatingOut:
+    result = ratings.submit_rating(db, auth, trial_id, ratings.RatingInput(
+        body.rating_id, body.score, body.response_time_ms,
+        None if body.interaction is None else body.interaction.model_dump(mode="json")))
+    if not result.created:
+        response.status_code = status.HTTP_200_OK
+    return RatingOut(rating_id=result.rating_id, trial_id=result.trial_id, score=result.score, stored=result.created)
+
+
+@router.put("/sessions/{session_id}/questionnaire", response_model=QuestionnaireOut)
+def put_questionnaire(body: QuestionnaireIn, auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
+    return sessions.submit_questionnaire(db, auth, body.answers)

@@ -1,0 +1,193 @@
+"""Request and response bodies of the HTTP API (pydantic), apart from the database models.
+
+Request bodies forbid unknown fields and use strict integers for scores, so a typo or a wrong type is a 422
+with a message instead of a silently dropped value.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, StringConstraints
+
+ExternalKey = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_.-]{1,64}$")]
+ExternalValue = Annotated[str, StringConstraints(max_length=200)]
+NonNegInt = Annotated[StrictInt, Field(ge=0, le=10**9)]
+NonNegFloat = Annotated[float, Field(ge=0, le=1e9)]
+
+
+class _In(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Screen(_In):
+    width: NonNegInt
+    height: NonNegInt
+    device_pixel_ratio: Annotated[float, Field(gt=0, le=16)] = 1.0
+
+
+class StartSessionIn(_In):
+    consent: Literal[True] = Field(description="must be true: the participant agreed to the consent text")
+    external: Annotated[dict[ExternalKey, ExternalValue], Field(max_length=16)] = Field(
+        default_factory=dict, description="crowd-platform ids, e.g. PROLIFIC_PID, STUDY_ID, SESSION_ID"
+    )
+    screen: Screen | None = None
+    user_agent: Annotated[str, StringConstraints(max_length=500)] | None = None
+
+
+class StartSessionOut(BaseModel):
+    session_id: str
+    token: str | None = Field(description="null when an existing session (same PROLIFIC_PID) is returned")
+
+
+class Window(_In):
+    width: NonNegInt
+    height: NonNegInt
+
+
+class Interaction(_In):
+    time_on_trial_ms: NonNegInt | None = None
+    time_to_first_interaction_ms: NonNegInt | None = None
+    rotations: NonNegInt = 0
+    rotation_extent_deg: NonNegFloat = 0.0
+    zooms: NonNegInt = 0
+    zoom_extent: NonNegFloat = 0.0
+    camera_samples: Annotated[
+        list[Annotated[list[float], Field(min_length=8, max_length=8)]], Field(max_length=5000)
+    ] = Field(default_factory=list, description="[t_ms, x, y, z, qx, qy, qz, qw] samples of the camera")
+    focus_losses: NonNegInt = 0
+    window: Window | None = None
+
+
+class RatingIn(_In):
+    rating_id: Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_-]{8,64}$")] = Field(
+        description="made by the client (a UUID): resending the same id and payload is safe"
+    )
+    score: StrictInt
+    response_time_ms: NonNegInt
+    interaction: Interaction | None = None
+
+
+class RatingOut(BaseModel):
+    rating_id: str
+    trial_id: int
+    score: int
+    stored: bool = Field(description="false when this exact rating was already stored (a resend)")
+
+
+class QuestionnaireIn(_In):
+    answers: dict[str, StrictBool | int | float | str | None]
+
+
+class QuestionnaireOut(BaseModel):
+    stored: bool
+
+
+class Progress(BaseModel):
+    rated: int
+    total: int
+
+
+class Example(BaseModel):
+    stimulus_url: str
+    reference_url: str | None
+    stated_score: int
+    caption: str
+
+
+class TrialOut(BaseModel):
+    id: int
+    position: int
+    kind: Literal["practice", "trial"]
+    model_id: str
+    stimulus_url: str
+    reference_url: str | None
+    reference_side: Literal["left", "right"]
+    rated: bool
+
+
+class SessionState(BaseModel):
+    session_id: str
+    study_id: str
+    status: Literal["active", "complete"]
+    phase: Literal["training", "trials", "questionnaire", "finished"]
+    progress: Progress
+    training: list[Example]
+    trials: list[TrialOut]
+    next_trial_id: int | None
+    completion_code: str | None
+    redirect_url: str | None
+
+
+class StudyPublic(BaseModel):
+    id: str
+    title: str
+    method: dict[str, Any]
+    scale: dict[str, Any]
+    phases: dict[str, Any]
+    quality: dict[str, Any]
+    rendering: dict[str, Any]
+
+
+class StudySummary(BaseModel):
+    id: str
+    title: str
+    is_open: bool
+    sessions: int
+    ratings: int
+    created_at: str
+
+
+class StudyUpdate(_In):
+    is_open: StrictBool
+
+
+class SessionCounts(BaseModel):
+    started: int
+    finished: int
+    abandoned: int
+    active: int
+
+
+class StimulusProgress(BaseModel):
+    stimulus_id: int
+    model: str
+    variant: str
+    is_reference: bool
+    votes: int
+    assigned: int
+
+
+class StudyProgress(BaseModel):
+    study_id: str
+    sessions: SessionCounts
+    last_seen: str | None
+    ratings: int
+    stimuli: list[StimulusProgress]
+
+
+class SessionSummary(BaseModel):
+    session_id: str
+    status: str
+    external: dict[str, Any]
+    rated: int
+    total: int
+    questionnaire_done: bool
+    started_at: str
+    last_seen_at: str
+    finished_at: str | None
+    screen: dict[str, Any] | None
+    user_agent: str | None
+    seed: int
+
+
+class ParticipantData(BaseModel):
+    study_id: str
+    session: SessionSummary
+    questionnaire: dict[str, Any]
+    trials: list[dict[str, Any]]
+    ratings: list[dict[str, Any]]
+
+
+class Deleted(BaseModel):
+    deleted_ratings: int

@@ -1,0 +1,109 @@
+"""Engine and session setup for SQLite (WAL, foreign keys, busy timeout) and PostgreSQL, from one URL.
+
+SQLite allows one writer at a time. Write transactions therefore start with ``BEGIN IMMEDIATE`` (a deferred
+transaction that later wants to write can fail at once with "database is locked", whatever the busy timeout)
+and, inside one process, are serialised by a lock so that waiting threads wake as soon as the writer commits
+instead of sleeping in SQLite's busy handler. Other processes on the same file still wait through
+``busy_timeout``. PostgreSQL needs neither: its row locks and unique indexes do the work.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.engine import make_url
+from sqlalchemy.orm import Session, sessionmaker
+
+from meshstudy.errors import ConfigError
+
+
+def _sqlite_file(url: str) -> Path | None:
+    database = make_url(url).database
+    if not database or database == ":memory:" or database.startswith("file:"):
+        return None
+    return Path(database)
+
+
+def make_engine(url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "FULL", pool_size: int = 8) -> Engine:
+    """A SQLAlchemy engine for ``url`` (``sqlite:///file`` or ``postgresql+psycopg://...``).
+
+    For SQLite, the parent folder of the file is created, and every connection gets ``journal_mode=WAL``,
+    ``foreign_keys=ON``, ``busy_timeout`` and ``synchronous``.
+    """
+    try:
+        parsed = make_url(url)
+    except Exception:
+        raise ConfigError(
+            f"not a database URL: {url!r}; use sqlite:///path/to/file.sqlite or postgresql+psycopg://user:pw@host/db"
+        ) from None
+    backend = parsed.get_backend_name()
+    if backend == "sqlite":
+        path = _sqlite_file(url)
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        engine = create_engine(
+            url, connect_args={"check_same_thread": False}, pool_size=pool_size, max_overflow=pool_size
+        )
+        _install_sqlite_listeners(engine, busy_timeout_ms, synchronous)
+        return engine
+    if backend == "postgresql":
+        if parsed.get_driver_name() not in ("psycopg", ""):
+            raise ConfigError(f"use the psycopg 3 driver: postgresql+psycopg://... (got {parsed.drivername})")
+        if parsed.get_driver_name() == "":
+            parsed = parsed.set(drivername="postgresql+psycopg")
+        return create_engine(parsed, pool_size=pool_size, max_overflow=pool_size, pool_pre_ping=True)
+    raise ConfigError(f"unsupported database {backend!r} in {url!r}; use sqlite:///... or postgresql+psycopg://...")
+
+
+def _install_sqlite_listeners(engine: Engine, busy_timeout_ms: int, synchronous: str) -> None:
+    @event.listens_for(engine, "connect")
+    def _on_connect(dbapi_connection: Any, _record: Any) -> None:
+        dbapi_connection.isolation_level = None  # let SQLAlchemy's "begin" event below emit BEGIN
+        cursor = dbapi_connection.cursor()
+        cursor.execute("PRAGMA journal_mode=WAL")
+        cursor.execute("PRAGMA foreign_keys=ON")
+        cursor.execute(f"PRAGMA busy_timeout={int(busy_timeout_ms)}")
+        cursor.execute(f"PRAGMA synchronous={synchronous}")
+        cursor.close()
+
+    @event.listens_for(engine, "begin")
+    def _on_begin(conn: Any) -> None:
+        conn.exec_driver_sql("BEGIN IMMEDIATE" if conn.get_execution_options().get("sqlite_immediate") else "BEGIN")
+
+
+class Database:
+    """The engine plus two session factories: :meth:`read` and :meth:`write` transactions."""
+
+    def __init__(self, engine: Engine) -> None:
+        self.engine = engine
+        self.is_sqlite = engine.dialect.name == "sqlite"
+        self._read = sessionmaker(engine, expire_on_commit=False)
+        write_bind = engine.execution_options(sqlite_immediate=True) if self.is_sqlite else engine
+        self._write = sessionmaker(write_bind, expire_on_commit=False)
+        self._write_lock: contextlib.AbstractContextManager[Any] = (
+            threading.Lock() if self.is_sqlite else contextlib.nullcontext()
+        )
+
+    @classmethod
+    def from_url(cls, url: str, **kwargs: Any) -> Database:
+        return cls(make_engine(url, **kwargs))
+
+    @contextlib.contextmanager
+    def read(self) -> Iterator[Session]:
+        """A session for queries; rolled back at the end (nothing it does is kept)."""
+        with self._read() as session:
+            yield session
+
+    @contextlib.contextmanager
+    def write(self) -> Iterator[Session]:
+        """A write transaction: committed when the block ends normally, rolled back on an exception."""
+        with self._write_lock, self._write.begin() as session:
+            yield session
+
+    def dispose(self) -> None:
+        self.engine.dispose()

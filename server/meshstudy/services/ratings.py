@@ -1,0 +1,112 @@
+"""Storing a rating: idempotent by the client's rating id, one per trial, committed before the reply."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import or_, select, update
+from sqlalchemy.exc import IntegrityError
+
+from meshstudy.db.engine import Database
+from meshstudy.db.models import ParticipantSession, Rating, Trial
+from meshstudy.services._time import now
+from meshstudy.services.errors import ConflictError, InvalidInputError, NotFoundError
+from meshstudy.services.sessions import AuthSession, mark_complete_if_done
+from meshstudy.services.studies import config_by_sha
+
+
+@dataclass(frozen=True)
+class RatingInput:
+    rating_id: str
+    score: int
+    response_time_ms: int
+    interaction: dict[str, Any] | None
+
+
+@dataclass(frozen=True)
+class RatingResult:
+    created: bool  # False: the same rating had been stored already (nothing new stored)
+    rating_id: str
+    trial_id: int
+    score: int
+
+
+def payload_sha256(trial_id: int, rating: RatingInput) -> str:
+    """Hash of the canonical JSON of what was rated: two sends are 'the same' iff their hashes agree."""
+    canonical = json.dumps(
+        {"trial": trial_id, "score": rating.score, "response_time_ms": rating.response_time_ms,
+         "interaction": rating.interaction},
+        sort_keys=True, separators=(",", ":"), ensure_ascii=True,
+    )
+    return hashlib.sha256(canonical.encode()).hexdigest()
+
+
+def submit_rating(db: Database, auth: AuthSession, trial_id: int, rating: RatingInput) -> RatingResult:
+    """Store ``rating`` for the session's trial, or recognise a resend of it.
+
+    - new: inserted with the session's counters in one transaction, committed before returning;
+    - the same ``rating_id`` and payload again: ``created=False``, nothing stored;
+    - the same ``rating_id`` with another payload, or a second rating for the trial: :class:`ConflictError`;
+    - a score outside the study's scale: :class:`InvalidInputError`; a trial of another session: 404.
+    """
+    cfg = config_by_sha(db, auth.study_id, auth.config_sha256)
+    if not cfg.scale.contains(rating.score):
+        raise InvalidInputError(
+            f"score {rating.score} is outside the study's scale: "
+            f"give an integer from {cfg.scale.min} to {cfg.scale.max}"
+        )
+    digest = payload_sha256(trial_id, rating)
+    try:
+        with db.write() as s:
+            found = _existing(s, rating.rating_id, trial_id)
+            if found is not None:
+                return _resend(found, rating, trial_id, digest)
+            trial_session = s.scalar(select(Trial.session_id).where(Trial.id == trial_id))
+            if trial_session != auth.id:
+                raise NotFoundError(f"session {auth.id} has no trial {trial_id}: reload the study page")
+            s.add(Rating(client_id=rating.rating_id, trial_id=trial_id, session_id=auth.id, score=rating.score,
+                         response_time_ms=rating.response_time_ms, interaction=rating.interaction,
+                         payload_sha256=digest))
+            s.flush()
+            t = now()
+            counts = s.execute(
+                update(ParticipantSession).where(ParticipantSession.id == auth.id)
+                .values(n_rated=ParticipantSession.n_rated + 1, last_seen_at=t)
+                .returning(ParticipantSession.n_rated, ParticipantSession.n_trials,
+                           ParticipantSession.questionnaire_done)
+            ).first()
+            if counts is not None and counts[0] >= counts[1] and counts[2]:
+                sess = s.get(ParticipantSession, auth.id)
+                if sess is not None:
+                    mark_complete_if_done(sess)
+    except IntegrityError:
+        # a concurrent copy (PostgreSQL) or a racing second rating won: decide against what is stored now
+        with db.read() as s:
+            found = _existing(s, rating.rating_id, trial_id)
+        if found is None:
+            raise
+        return _resend(found, rating, trial_id, digest)
+    return RatingResult(True, rating.rating_id, trial_id, rating.score)
+
+
+def _existing(s: Any, rating_id: str, trial_id: int) -> tuple[str, int, str] | None:
+    """(client id, trial id, payload hash) of a stored rating with this id or for this trial."""
+    row = s.execute(
+        select(Rating.client_id, Rating.trial_id, Rating.payload_sha256)
+        .where(or_(Rating.client_id == rating_id, Rating.trial_id == trial_id)).limit(1)
+    ).first()
+    return None if row is None else (row[0], row[1], row[2])
+
+
+def _resend(found: tuple[str, int, str], rating: RatingInput, trial_id: int, digest: str) -> RatingResult:
+    client_id, stored_trial, stored_digest = found
+    if client_id == rating.rating_id and stored_trial == trial_id and stored_digest == digest:
+        return RatingResult(False, rating.rating_id, trial_id, rating.score)
+    if client_id == rating.rating_id:
+        raise ConflictError(
+            f"rating id {rating.rating_id} was already used with another payload; make a new id for a new rating"
+        )
+    raise ConflictError(f"trial {trial_id} is already rated (rating {client_id}); a trial is rated once")

@@ -1,0 +1,221 @@
+"""The researcher's view: progress, ratings in long format (streamed CSV / JSON), a participant's data.
+
+Exports stream from a server-side cursor in batches, so memory does not grow with the study, and hold exactly
+the rows of the database (one per rating, in rating order).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Iterator
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import delete, func, select
+
+from meshstudy.db.engine import Database
+from meshstudy.db.models import Model, ParticipantSession, QuestionnaireAnswer, Rating, Stimulus, Study, Trial
+from meshstudy.services._time import as_utc, now
+from meshstudy.services.errors import NotFoundError
+
+EXPORT_BATCH = 500
+INTERACTION_COLUMNS = (
+    "time_on_trial_ms", "time_to_first_interaction_ms", "rotations", "rotation_extent_deg", "zooms", "zoom_extent",
+    "focus_losses",
+)
+COLUMNS = (
+    "rating_id", "session_id", "external_pid", "trial_id", "position", "phase", "trial_kind", "repetition",
+    "stimulus_id", "model", "variant", "is_reference", "distortion", "distortion_version", "params", "seed",
+    "reference_side", "score", "response_time_ms", *INTERACTION_COLUMNS, "window_width", "window_height",
+    "rated_at",
+)
+FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
+
+
+def _study_or_404(db: Database, study_id: str) -> None:
+    with db.read() as s:
+        if s.get(Study, study_id) is None:
+            raise NotFoundError(f"no study {study_id!r}")
+
+
+def studies_overview(db: Database) -> list[dict[str, Any]]:
+    with db.read() as s:
+        studies = list(s.scalars(select(Study).order_by(Study.id)))
+        sessions = dict(s.execute(select(ParticipantSession.study_id, func.count()).group_by(
+            ParticipantSession.study_id)).all())
+        ratings = dict(s.execute(select(ParticipantSession.study_id, func.count(Rating.id)).join(
+            Rating, Rating.session_id == ParticipantSession.id).group_by(ParticipantSession.study_id)).all())
+    return [{"id": st.id, "title": st.title, "is_open": st.is_open, "sessions": sessions.get(st.id, 0),
+             "ratings": ratings.get(st.id, 0), "created_at": as_utc(st.created_at).isoformat()} for st in studies]
+
+
+def progress(db: Database, study_id: str, *, abandoned_after: timedelta) -> dict[str, Any]:
+    """Sessions started / finished / abandoned / active, last seen, and votes per stimulus (trial phase)."""
+    _study_or_404(db, study_id)
+    cutoff = now() - abandoned_after
+    with db.read() as s:
+        rows = s.execute(select(ParticipantSession.status, ParticipantSession.last_seen_at)
+                         .where(ParticipantSession.study_id == study_id)).all()
+        votes = dict(s.execute(
+            select(Trial.stimulus_id, func.count(Rating.id)).join(Rating, Rating.trial_id == Trial.id)
+            .join(ParticipantSession, Trial.session_id == ParticipantSession.id)
+            .where(ParticipantSession.study_id == study_id, Trial.phase == "trial").group_by(Trial.stimulus_id)
+        ).all())
+        assigned = dict(s.execute(
+            select(Trial.stimulus_id, func.count(Trial.id)).join(ParticipantSession)
+            .where(ParticipantSession.study_id == study_id, Trial.phase == "trial").group_by(Trial.stimulus_id)
+        ).all())
+        stimuli = s.execute(select(Stimulus.id, Model.key, Stimulus.variant, Stimulus.is_reference)
+                            .join(Model).where(Model.study_id == study_id).order_by(Stimulus.id)).all()
+    finished = sum(1 for st, _ in rows if st == "complete")
+    abandoned = sum(1 for st, seen in rows if st != "complete" and as_utc(seen) < cutoff)
+    last_seen = max((as_utc(seen) for _, seen in rows), default=None)
+    return {
+        "study_id": study_id,
+        "sessions": {"started": len(rows), "finished": finished, "abandoned": abandoned,
+                     "active": len(rows) - finished - abandoned},
+        "last_seen": None if last_seen is None else last_seen.isoformat(),
+        "ratings": sum(votes.values()),
+        "stimuli": [{"stimulus_id": sid, "model": key, "variant": variant, "is_reference": is_ref,
+                     "votes": votes.get(sid, 0), "assigned": assigned.get(sid, 0)}
+                    for sid, key, variant, is_ref in stimuli],
+    }
+
+
+def _rows(db: Database, study_id: str, session_id: str | None = None) -> Iterator[dict[str, Any]]:
+    """Long-format rows, one per rating, streamed in batches (``yield_per``)."""
+    query = (
+        select(Rating, Trial, ParticipantSession.external_pid, Stimulus, Model.key)
+        .join(Trial, Rating.trial_id == Trial.id)
+        .join(ParticipantSession, Rating.session_id == ParticipantSession.id)
+        .join(Stimulus, Trial.stimulus_id == Stimulus.id)
+        .join(Model, Stimulus.model_id == Model.id)
+        .where(ParticipantSession.study_id == study_id)
+        .order_by(Rating.id)
+        .execution_options(yield_per=EXPORT_BATCH)
+    )
+    if session_id is not None:
+        query = query.where(Rating.session_id == session_id)
+    with db.read() as s:
+        for rating, trial, pid, stim, model_key in s.execute(query):
+            inter = rating.interaction or {}
+            window = inter.get("window") or {}
+            row = {
+                "rating_id": rating.client_id, "session_id": rating.session_id, "external_pid": pid,
+                "trial_id": trial.id, "position": trial.position, "phase": trial.phase, "trial_kind": trial.kind,
+                "repetition": trial.repetition, "stimulus_id": stim.id, "model": model_key, "variant": stim.variant,
+                "is_reference": stim.is_reference, "distortion": stim.distortion,
+                "distortion_version": stim.distortion_version, "params": stim.params, "seed": stim.seed,
+                "reference_side": trial.reference_side, "score": rating.score,
+                "response_time_ms": rating.response_time_ms,
+                **{k: inter.get(k) for k in INTERACTION_COLUMNS},
+                "window_width": window.get("width"), "window_height": window.get("height"),
+                "rated_at": as_utc(rating.created_at).isoformat(),
+            }
+            yield row | {"interaction": rating.interaction}
+            s.expunge_all()
+
+
+def neutralise(value: Any) -> Any:
+    """A text cell a spreadsheet would run as a formula gets a leading apostrophe (numbers are left alone)."""
+    if isinstance(value, str) and value.startswith(FORMULA_PREFIXES):
+        return "'" + value
+    return value
+
+
+def export_csv(db: Database, study_id: str) -> Iterator[str]:
+    """The ratings as CSV, header first, one line per rating, formula cells neutralised."""
+    _study_or_404(db, study_id)
+    return _csv_lines(db, study_id)
+
+
+def _csv_lines(db: Database, study_id: str) -> Iterator[str]:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(COLUMNS)
+    for row in _rows(db, study_id):
+        cells = []
+        for col in COLUMNS:
+            v = row[col]
+            if isinstance(v, dict | list):
+                v = json.dumps(v, sort_keys=True)
+            elif isinstance(v, bool):
+                v = int(v)
+            cells.append("" if v is None else neutralise(v))
+        writer.writerow(cells)
+        if buf.tell() > 64 * 1024:
+            yield buf.getvalue()
+            buf.seek(0)
+            buf.truncate()
+    yield buf.getvalue()
+
+
+def export_json(db: Database, study_id: str, session_id: str | None = None) -> Iterator[str]:
+    """The ratings as one JSON array (each row with the full interaction record), streamed."""
+    _study_or_404(db, study_id)
+    return _json_chunks(db, study_id, session_id)
+
+
+def _json_chunks(db: Database, study_id: str, session_id: str | None) -> Iterator[str]:
+    yield "["
+    first = True
+    for row in _rows(db, study_id, session_id):
+        yield ("" if first else ",\n") + json.dumps(row, sort_keys=True)
+        first = False
+    yield "]\n"
+
+
+def list_sessions(db: Database, study_id: str, *, abandoned_after: timedelta) -> list[dict[str, Any]]:
+    _study_or_404(db, study_id)
+    cutoff = now() - abandoned_after
+    with db.read() as s:
+        sessions = list(s.scalars(select(ParticipantSession).where(ParticipantSession.study_id == study_id)
+                                  .order_by(ParticipantSession.started_at)))
+    return [_session_summary(x, cutoff) for x in sessions]
+
+
+def _session_summary(x: ParticipantSession, cutoff: Any) -> dict[str, Any]:
+    status = x.status
+    if status != "complete" and as_utc(x.last_seen_at) < cutoff:
+        status = "abandoned"
+    return {
+        "session_id": x.id, "status": status, "external": x.external, "rated": x.n_rated, "total": x.n_trials,
+        "questionnaire_done": x.questionnaire_done, "started_at": as_utc(x.started_at).isoformat(),
+        "last_seen_at": as_utc(x.last_seen_at).isoformat(),
+        "finished_at": None if x.finished_at is None else as_utc(x.finished_at).isoformat(),
+        "screen": x.screen, "user_agent": x.user_agent, "seed": x.seed,
+    }
+
+
+def participant_data(db: Database, session_id: str) -> dict[str, Any]:
+    """Everything stored about one participant (their right of access)."""
+    with db.read() as s:
+        sess = s.get(ParticipantSession, session_id)
+        if sess is None:
+            raise NotFoundError(f"no session {session_id!r}")
+        study_id = sess.study_id
+        summary = _session_summary(sess, now() - timedelta(days=36500))
+        answers: dict[str, Any] = dict(s.execute(select(QuestionnaireAnswer.field_id, QuestionnaireAnswer.value)
+                                 .where(QuestionnaireAnswer.session_id == session_id)).all())
+        trials = [{"id": t.id, "position": t.position, "phase": t.phase, "kind": t.kind, "stimulus_id": t.stimulus_id,
+                   "reference_id": t.reference_id, "reference_side": t.reference_side}
+                  for t in s.scalars(select(Trial).where(Trial.session_id == session_id).order_by(Trial.position))]
+    ratings = list(_rows(db, study_id, session_id))
+    return {"study_id": study_id, "session": summary, "questionnaire": answers, "trials": trials,
+            "ratings": ratings}
+
+
+def delete_participant(db: Database, session_id: str) -> dict[str, int]:
+    """Delete a session with its trials, ratings and answers (their right to erasure)."""
+    with db.write() as s:
+        if s.get(ParticipantSession, session_id) is None:
+            raise NotFoundError(f"no session {session_id!r}")
+        n_ratings = s.scalar(select(func.count()).select_from(Rating).where(Rating.session_id == session_id)) or 0
+        s.execute(delete(Rating).where(Rating.session_id == session_id))
+        s.execute(delete(QuestionnaireAnswer).where(QuestionnaireAnswer.session_id == session_id))
+        s.execute(delete(Trial).where(Trial.session_id == session_id))
+        s.execute(delete(ParticipantSession).where(ParticipantSession.id == session_id))
+    return {"deleted_ratings": int(n_ratings)}
+

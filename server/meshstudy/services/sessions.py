@@ -1,0 +1,243 @@
+"""Participant sessions: start (with the playlist), authenticate, read the state, answer the questionnaire."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import secrets
+import urllib.parse
+from dataclasses import dataclass
+from datetime import timedelta
+from typing import Any
+
+from sqlalchemy import delete, func, select
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session
+
+from meshstudy.db.engine import Database
+from meshstudy.db.models import Model, ParticipantSession, QuestionnaireAnswer, Rating, Stimulus, Study, Trial
+from meshstudy.services._time import as_utc, now
+from meshstudy.services.errors import ConflictError, InvalidInputError, NotFoundError
+from meshstudy.services.studies import config_by_sha, get_open_study, parsed_config, study_candidates
+from meshstudy.studies.config import StudyConfig
+from meshstudy.studies.playlist import build_playlist
+from meshstudy.studies.protocol import QuestionField
+
+PID_KEY = "PROLIFIC_PID"
+LAST_SEEN_RESOLUTION = timedelta(seconds=30)
+
+
+def hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+@dataclass(frozen=True)
+class AuthSession:
+    """What a request learns from an authenticated session token."""
+
+    id: str
+    study_id: str
+    config_sha256: str
+
+
+@dataclass(frozen=True)
+class Started:
+    session_id: str
+    token: str | None  # None when an existing session was returned (its token is not stored in clear)
+    created: bool
+
+
+def start_session(
+    db: Database, study_id: str, *, external: dict[str, str], screen: dict[str, Any] | None,
+    user_agent: str | None,
+) -> Started:
+    """Start a session with a freshly drawn playlist, or return the existing one of the same PROLIFIC_PID."""
+    pid = external.get(PID_KEY) or None
+    if pid is not None:
+        existing = _existing(db, study_id, pid)
+        if existing is not None:
+            return Started(existing, None, False)
+    token = secrets.token_urlsafe(32)
+    session_id = secrets.token_hex(16)
+    try:
+        with db.write() as s:
+            study = get_open_study(s, study_id)
+            cfg = parsed_config(study)
+            cands = study_candidates(s, cfg)
+            votes = dict(s.execute(
+                select(Trial.stimulus_id, func.count()).join(ParticipantSession)
+                .where(ParticipantSession.study_id == study_id, Trial.phase == "trial").group_by(Trial.stimulus_id)
+            ).all())
+            seed = secrets.randbelow(2**31)
+            playlist = build_playlist(trials=cands.trials, always=cands.always, practice=cands.practice,
+                                      order=cfg.order, method=cfg.method, session_seed=seed, votes=votes)
+            t = now()
+            s.add(ParticipantSession(
+                id=session_id, study_id=study_id, token_sha256=hash_token(token), external_pid=pid,
+                external=dict(external), consent_at=t, seed=seed, status="active", n_trials=len(playlist),
+                n_rated=0, questionnaire_done=not cfg.phases.questionnaire,
+                completion_code=secrets.token_hex(5).upper(), screen=screen, user_agent=user_agent,
+                started_at=t, last_seen_at=t,
+            ))
+            s.flush()
+            s.add_all(Trial(session_id=session_id, position=p.position, phase=p.phase, kind=p.kind,
+                            repetition=p.repetition, stimulus_id=p.stimulus_id, reference_id=p.reference_id,
+                            reference_side=p.reference_side) for p in playlist)
+    except IntegrityError:
+        if pid is not None:  # a concurrent start with the same PROLIFIC_PID won
+            existing = _existing(db, study_id, pid)
+            if existing is not None:
+                return Started(existing, None, False)
+        raise
+    return Started(session_id, token, True)
+
+
+def _existing(db: Database, study_id: str, pid: str) -> str | None:
+    with db.read() as s:
+        return s.scalar(select(ParticipantSession.id).where(
+            ParticipantSession.study_id == study_id, ParticipantSession.external_pid == pid))
+
+
+def authenticate(db: Database, session_id: str, token: str | None) -> AuthSession:
+    """The session of ``session_id`` if ``token`` is its token; otherwise 404 (existence is not revealed)."""
+    if token:
+        with db.read() as s:
+            row = s.execute(
+                select(ParticipantSession.token_sha256, ParticipantSession.study_id, Study.config_sha256)
+                .join(Study).where(ParticipantSession.id == session_id)
+            ).first()
+        if row is not None and hmac.compare_digest(row[0], hash_token(token)):
+            return AuthSession(session_id, row[1], row[2])
+    raise NotFoundError(f"no session {session_id!r} for this token: start the study again from its link")
+
+
+def stimulus_url(stimulus_id: int | None) -> str | None:
+    return None if stimulus_id is None else f"/api/stimuli/{stimulus_id}.glb"
+
+
+def session_state(db: Database, auth: AuthSession) -> dict[str, Any]:
+    """The whole state of a session for the page (docs/http-api.md, GET /api/sessions/{id})."""
+    cfg = config_by_sha(db, auth.study_id, auth.config_sha256)
+    _touch(db, auth.id)
+    with db.read() as s:
+        sess = s.get(ParticipantSession, auth.id)
+        if sess is None:
+            raise NotFoundError(f"no session {auth.id!r}")
+        rows = s.execute(
+            select(Trial, Rating.id.is_not(None)).outerjoin(Rating, Rating.trial_id == Trial.id)
+            .where(Trial.session_id == auth.id).order_by(Trial.position)
+        ).all()
+        model_of = dict(s.execute(
+            select(Stimulus.id, Model.key).join(Model).where(Model.study_id == auth.study_id)
+        ).all())
+        training = study_candidates(s, cfg).training
+    trials = [{
+        "id": t.id, "position": t.position, "kind": t.phase, "model_id": model_of.get(t.stimulus_id, ""),
+        "stimulus_url": stimulus_url(t.stimulus_id), "reference_url": stimulus_url(t.reference_id),
+        "reference_side": t.reference_side, "rated": bool(rated),
+    } for t, rated in rows]
+    n_rated = sum(1 for t in trials if t["rated"])
+    next_id = next((t["id"] for t in trials if not t["rated"]), None)
+    complete = sess.status == "complete"
+    if complete:
+        phase = "finished"
+    elif next_id is None:
+        phase = "questionnaire"
+    elif n_rated == 0 and training:
+        phase = "training"
+    else:
+        phase = "trials"
+    return {
+        "session_id": sess.id, "study_id": sess.study_id, "status": sess.status, "phase": phase,
+        "progress": {"rated": n_rated, "total": len(trials)},
+        "training": [{"stimulus_url": stimulus_url(sid), "reference_url": stimulus_url(ref), "stated_score": score,
+                      "caption": caption} for sid, ref, score, caption in training],
+        "trials": trials,
+        "next_trial_id": next_id,
+        "completion_code": sess.completion_code if complete else None,
+        "redirect_url": redirect_url(cfg, sess) if complete else None,
+    }
+
+
+def redirect_url(cfg: StudyConfig, sess: ParticipantSession) -> str | None:
+    template = cfg.phases.redirect_url_template
+    if template is None:
+        return None
+    values = {k: "" for k in ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")}
+    values.update({k: str(v) for k, v in (sess.external or {}).items() if k in values})
+    values.update(completion_code=sess.completion_code, session_id=sess.id)
+    return template.format(**{k: urllib.parse.quote(v, safe="") for k, v in values.items()})
+
+
+def _touch(db: Database, session_id: str) -> None:
+    """Record that the participant was seen (at most every 30 s, to keep reads cheap)."""
+    t = now()
+    with db.read() as s:
+        last = s.scalar(select(ParticipantSession.last_seen_at).where(ParticipantSession.id == session_id))
+    if last is not None and t - as_utc(last) < LAST_SEEN_RESOLUTION:
+        return
+    with db.write() as s:
+        sess = s.get(ParticipantSession, session_id)
+        if sess is not None:
+            sess.last_seen_at = t
+
+
+def mark_complete_if_done(sess: ParticipantSession) -> None:
+    """Set status and finish time once every trial is rated and the questionnaire answered."""
+    if sess.status != "complete" and sess.n_rated >= sess.n_trials and sess.questionnaire_done:
+        sess.status = "complete"
+        sess.finished_at = now()
+
+
+def check_answers(fields: list[QuestionField], answers: dict[str, Any]) -> dict[str, Any]:
+    """Validate questionnaire answers against the study's fields; :class:`InvalidInputError` names the problem."""
+    by_id = {f.id: f for f in fields}
+    unknown = sorted(set(answers) - set(by_id))
+    if unknown:
+        raise InvalidInputError(f"unknown questionnaire field(s) {unknown}; the fields are {sorted(by_id)}")
+    out: dict[str, Any] = {}
+    for f in fields:
+        value = answers.get(f.id)
+        if value is None or value == "":
+            if f.required:
+                raise InvalidInputError(f"questionnaire field {f.id!r} ({f.label}) is required")
+            out[f.id] = None
+            continue
+        ok = {
+            "boolean": isinstance(value, bool),
+            "number": isinstance(value, int | float) and not isinstance(value, bool),
+            "text": isinstance(value, str) and len(value) <= 5000,
+            "choice": isinstance(value, str) and value in (f.choices or []),
+        }[f.kind]
+        if not ok:
+            expected = {"boolean": "true or false", "number": "a number", "text": "a text of at most 5000 characters",
+                        "choice": f"one of {f.choices}"}[f.kind]
+            raise InvalidInputError(f"questionnaire field {f.id!r}: expected {expected}, got {value!r}")
+        out[f.id] = value
+    return out
+
+
+def submit_questionnaire(db: Database, auth: AuthSession, answers: dict[str, Any]) -> dict[str, Any]:
+    """Store the answers (replacing earlier ones); after completion only an identical resend is accepted."""
+    cfg = config_by_sha(db, auth.study_id, auth.config_sha256)
+    clean = check_answers(cfg.phases.questionnaire, answers)
+    with db.write() as s:
+        sess = s.get(ParticipantSession, auth.id)
+        if sess is None:
+            raise NotFoundError(f"no session {auth.id!r}")
+        if sess.status == "complete":
+            stored = _answers(s, auth.id)
+            if stored != clean:
+                raise ConflictError("this session is finished; its questionnaire answers can no longer change")
+            return {"stored": False}
+        s.execute(delete(QuestionnaireAnswer).where(QuestionnaireAnswer.session_id == auth.id))
+        s.add_all(QuestionnaireAnswer(session_id=auth.id, field_id=k, value=v) for k, v in clean.items())
+        sess.questionnaire_done = True
+        sess.last_seen_at = now()
+        mark_complete_if_done(sess)
+    return {"stored": True}
+
+
+def _answers(s: Session, session_id: str) -> dict[str, Any]:
+    return dict(s.execute(select(QuestionnaireAnswer.field_id, QuestionnaireAnswer.value)
+                          .where(QuestionnaireAnswer.session_id == session_id)).all())
