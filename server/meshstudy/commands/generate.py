@@ -56,8 +56,9 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress, reuse=not args.force,
     )
     seconds = time.perf_counter() - start
+    plural = "s" if len(manifest.models) != 1 else ""
     print(
-        f"{config.id}: {len(manifest.stimuli)} stimuli from {len(manifest.models)} models in {out} "
+        f"{config.id}: {len(manifest.stimuli)} stimuli from {len(manifest.models)} model{plural} in {out} "
         f"({len(stats.generated)} made, {len(stats.rescored)} rescored, {len(stats.reused)} up to date; "
         f"{seconds:.1f} s, {stats.workers} worker{'s' if stats.workers != 1 else ''})"
     )

@@ -82,11 +82,8 @@ class _Job:
     kind: str  # "original", "distortion", "file" or "rescore"
     out_dir: str
     record: dict[str, Any]  # the StimulusRecord fields known before computing
-    distortion: str | None = None
-    params: dict[str, Any] = field(default_factory=dict)
-    seed: int = 0
-    region: dict[str, Any] | None = None
-    vertices: np.ndarray | None = None  # a file variant's vertices (checked for conformity already)
+    steps: list[dict[str, Any]] = field(default_factory=list)  # in order: distortion, params, seed, region, where
+    vertices: np.ndarray | None = None  # the start: a file variant's vertices (conformity checked); None: original
 
 
 # ---------------------------------------------------------------------------------------------- public API
@@ -271,6 +268,8 @@ def _plan(
             )
         )
         order.append(sid)
+        # variant id -> (start vertices or None for the original, distortion steps, recipe): for 'after'
+        chains: dict[str, tuple[np.ndarray | None, list[dict[str, Any]], str]] = {}
         for j, variant in enumerate(spec.variants):
             vwhere = f"{where}.variants.{j}"
             sid = stimulus_id(spec.id, variant.id)
@@ -297,27 +296,37 @@ def _plan(
                         {"generator": GENERATOR_VERSION, "reference": ref_identity, "file_sha256": file_hash}
                     ),
                 }
+                chains[variant.id] = (dist.vertices, [], str(record["recipe"]))
                 jobs.append(_Job(sid=sid, where=vwhere, kind="file", record=record, vertices=dist.vertices, **common))
             else:
                 assert variant.distortion is not None  # the schema requires a distortion or a file
                 distortion = get_distortion(variant.distortion)
                 params = variant.full_params()
                 region = None if variant.region is None else variant.region.model_dump(mode="json")
+                start, steps, parent_recipe = (
+                    (None, [], None) if variant.after is None else chains[variant.after]
+                )
+                step = {
+                    "distortion": distortion.name, "params": params, "seed": variant.seed, "region": region,
+                    "where": vwhere,
+                }
+                recipe = _recipe(
+                    {
+                        "generator": GENERATOR_VERSION, "reference": ref_identity, "after": parent_recipe,
+                        "distortion": distortion.name, "version": distortion.version, "params": params,
+                        "seed": variant.seed, "region": region,
+                    }
+                )
                 record |= {
                     "distortion": distortion.name, "distortion_version": distortion.version, "params": params,
-                    "seed": variant.seed, "region": region,
-                    "recipe": _recipe(
-                        {
-                            "generator": GENERATOR_VERSION, "reference": ref_identity,
-                            "distortion": distortion.name, "version": distortion.version, "params": params,
-                            "seed": variant.seed, "region": region,
-                        }
-                    ),
+                    "seed": variant.seed, "region": region, "recipe": recipe,
+                    "after": None if variant.after is None else stimulus_id(spec.id, variant.after),
                 }
+                chains[variant.id] = (start, [*steps, step], recipe)
                 jobs.append(
                     _Job(
-                        sid=sid, where=vwhere, kind="distortion", record=record, distortion=distortion.name,
-                        params=params, seed=variant.seed, region=region, **common,
+                        sid=sid, where=vwhere, kind="distortion", record=record, steps=[*steps, step],
+                        vertices=start, **common,
                     )
                 )
             order.append(sid)
@@ -433,15 +442,18 @@ def _vertices(job: _Job) -> np.ndarray:
     from meshstudy.distortions import get
     from meshstudy.distortions.regions import region_mask
 
-    try:
-        mask = region_mask(job.ref_vertices, job.faces, job.region)
-    except MeshstudyError as exc:
-        raise ConfigError(f"{job.where}.region: {exc}") from None
-    try:
-        assert job.distortion is not None
-        return get(job.distortion).apply(job.ref_vertices, job.faces, job.params, seed=job.seed, mask=mask)
-    except MeshstudyError as exc:
-        raise ConfigError(f"{job.where}: {exc}") from None
+    v = job.ref_vertices if job.vertices is None else job.vertices
+    for step in job.steps:  # one step, or the chain of 'after' variants ending with this one
+        try:
+            # regions are places on the model: their mask comes from the original, whatever the input
+            mask = region_mask(job.ref_vertices, job.faces, step["region"])
+        except MeshstudyError as exc:
+            raise ConfigError(f"{step['where']}.region: {exc}") from None
+        try:
+            v = get(step["distortion"]).apply(v, job.faces, step["params"], seed=step["seed"], mask=mask)
+        except MeshstudyError as exc:
+            raise ConfigError(f"{step['where']}: {exc}") from None
+    return v
 
 
 def _score(job: _Job, vertices: np.ndarray) -> dict[str, MetricValue]:

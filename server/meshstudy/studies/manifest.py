@@ -40,6 +40,7 @@ class StimulusRecord(BaseModel):
       family or the one given in the config).
     - ``distortion``, ``distortion_version``, ``params`` (every parameter, defaults included), ``seed``,
       ``region``: enough to regenerate the stimulus bit for bit; None / {} for originals and file variants.
+      ``after``: the id of the stimulus the distortion was applied to, when not the original.
     - ``source_file``: for a variant given as a file, the path as written in the config; ``source_sha256`` its
       content hash.
     - ``master_path`` (float64 OFF, exact), ``glb_path`` (float32 GLB for the viewer, vertex and face order
@@ -61,6 +62,7 @@ class StimulusRecord(BaseModel):
     params: dict[str, Any] = Field(default_factory=dict)
     seed: int | None = None
     region: dict[str, Any] | None = None
+    after: str | None = None
     source_file: str | None = None
     source_sha256: str | None = None
     master_path: str
@@ -123,7 +125,7 @@ class Manifest(BaseModel):
             metric_names += [m for m in s.metrics if m not in metric_names]
         columns = [
             "id", "model_id", "variant_id", "is_reference", "label", "family", "distortion", "distortion_version",
-            "params", "seed", "region", "source_file", "n_vertices", "n_faces", "master_path", "master_sha256",
+            "params", "seed", "region", "after", "source_file", "n_vertices", "n_faces", "master_path", "master_sha256",
             "glb_path", "glb_sha256", *metric_names,
         ]
         out = io.StringIO()
@@ -134,7 +136,7 @@ class Manifest(BaseModel):
                 s.id, s.model_id, s.variant_id, str(s.is_reference).lower(), _safe_cell(s.label), s.family,
                 s.distortion or "", s.distortion_version or "", json.dumps(s.params, sort_keys=True),
                 "" if s.seed is None else s.seed, "" if s.region is None else json.dumps(s.region, sort_keys=True),
-                _safe_cell(s.source_file or ""), s.n_vertices, s.n_faces, s.master_path, s.master_sha256,
+                s.after or "", _safe_cell(s.source_file or ""), s.n_vertices, s.n_faces, s.master_path, s.master_sha256,
                 s.glb_path, s.glb_sha256,
             ]
             for name in metric_names:

@@ -63,7 +63,15 @@ class VariantSpec(BaseModel):
     distortion: str | None = Field(default=None, description="name of a registered distortion, e.g. 'noise'")
     params: dict[str, Any] = Field(default_factory=dict, description="the distortion's parameters")
     seed: int = Field(default=0, ge=0, description="seed of the distortion's random numbers (>= 0)")
-    region: Region | None = Field(default=None, description="where the distortion acts (default: whole mesh)")
+    region: Region | None = Field(
+        default=None, description="where the distortion acts, on the model's original (default: whole mesh)"
+    )
+    after: str | None = Field(
+        default=None,
+        pattern=ID_PATTERN,
+        description="id of an earlier variant of the same model: apply the distortion to its result (e.g. filter "
+        "a noisy copy) instead of to the original; metrics still compare with the original",
+    )
     file: str | None = Field(default=None, description="an existing distorted mesh (instead of a distortion)")
     family: str | None = Field(
         default=None,
@@ -120,7 +128,7 @@ class VariantSpec(BaseModel):
                 {"given": " and ".join(given) or "neither"},
             )
         if self.file is not None:
-            extra = sorted(k for k in ("params", "seed", "region") if k in self.model_fields_set)
+            extra = sorted(k for k in ("params", "seed", "region", "after") if k in self.model_fields_set)
             if extra:
                 raise PydanticCustomError(
                     "file_variant_options",
@@ -188,6 +196,13 @@ class ModelSpec(BaseModel):
             )
         seen: dict[str, int] = {}
         for k, variant in enumerate(self.variants):
+            if variant.after is not None and variant.after not in seen:
+                raise PydanticCustomError(
+                    "unknown_after",
+                    "variants.{k}.after: '{after}' is not the id of an earlier variant of this model; 'after' "
+                    "names a variant listed above this one (use no 'after' to start from the original)",
+                    {"k": k, "after": variant.after},
+                )
             if variant.id in seen:
                 raise PydanticCustomError(
                     "duplicate_variant",
