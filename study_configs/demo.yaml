@@ -28,3 +28,25 @@ models:
       - {id: noise-1, label: "noise, light", distortion: noise, params: {amplitude: 0.0005}, seed: 11}
       - {id: noise-2, label: "noise, medium", distortion: noise, params: {amplitude: 0.0015}, seed: 12}
       - {id: noise-3, label: "noise, strong", distortion: noise, params: {amplitude: 0.004}, seed: 13}
+
+# --- protocol (how the study is run); the defaults are the paper's: double stimulus, 0-10, black background,
+# grey models, one white point light. Only what differs from the defaults, or is worth showing, is written.
+method: {kind: double_stimulus, reference_side: left}
+scale:
+  min: 0
+  max: 10
+  labels: {0: identical, 5: clearly different, 10: very dissimilar}
+phases:
+  training:
+    - {model: king, variant: original, stated_score: 0, caption: "Identical: this is what a 0 looks like."}
+    - {model: king, variant: noise-3, stated_score: 10, caption: "Very dissimilar: this is what a 10 looks like."}
+  practice:
+    - {model: blob, variant: noise-2}
+    - {model: king, variant: tsq-1}
+  questionnaire:
+    - {id: knows_computer_graphics, label: "Do you have knowledge of computer graphics?", kind: boolean}
+    - {id: age_group, label: "Your age", kind: choice, choices: ["under 25", "25-39", "40-59", "60 or over"], required: false}
+    - {id: comments, label: "Anything you noticed (optional)", kind: text, required: false}
+  finish_markdown: "Thank you! All your ratings are saved. You may close this tab."
+order: {seed: 2009, shuffle: true, avoid_consecutive_model: true, repetitions: 1}
+quality: {min_viewing_seconds: 3, hidden_reference_per_model: 1}

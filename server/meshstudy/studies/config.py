@@ -13,11 +13,20 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from meshstudy.errors import ConfigError
-from meshstudy.studies.protocol import Method, OrderRules, Phases, QualityControl, Rendering, Scale
-from meshstudy.studies.stimuli import ModelSpec, check_unique_model_ids
+from meshstudy.studies.protocol import (
+    Method,
+    OrderRules,
+    Phases,
+    QualityControl,
+    Rendering,
+    Scale,
+    protocol_problems,
+)
+from meshstudy.studies.stimuli import ORIGINAL, ModelSpec, check_unique_model_ids
 
 MODELS_DIR_ENV = "MESHSTUDY_MODELS_DIR"
 
@@ -43,6 +52,15 @@ class StudyConfig(BaseModel):
     @classmethod
     def _unique_model_ids(cls, value: list[ModelSpec]) -> list[ModelSpec]:
         return check_unique_model_ids(value)
+
+    @model_validator(mode="after")
+    def _protocol_refs(self) -> StudyConfig:
+        """Training, practice and gold pairs must name existing stimuli (protocol.protocol_problems)."""
+        variants = {m.id: {ORIGINAL, *(v.id for v in m.variants)} for m in self.models}
+        problems = protocol_problems(variants, scale=self.scale, phases=self.phases, quality=self.quality)
+        if problems:
+            raise PydanticCustomError("protocol_refs", "{problems}", {"problems": "; ".join(problems)})
+        return self
 
     @property
     def source(self) -> str:

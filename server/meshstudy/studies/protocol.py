@@ -253,3 +253,39 @@ class Rendering(_Strict):
     zoom: Zoom = Field(default_factory=Zoom)
     pan: bool = False
     canvas: Literal["fill"] | WindowSize = "fill"
+
+
+def protocol_problems(
+    variants: dict[str, set[str]], *, scale: Scale, phases: Phases, quality: QualityControl
+) -> list[str]:
+    """What is wrong in the protocol's references to stimuli, one message per problem (empty: fine).
+
+    ``variants`` maps each model id to its variant ids (``original`` included). Each message starts with the
+    field path, e.g. ``phases.training.1.variant: ...``.
+    """
+    problems: list[str] = []
+
+    def check(where: str, ref: StimulusRef) -> None:
+        if ref.model not in variants:
+            problems.append(f"{where}.model: unknown model {ref.model!r}; the models are {sorted(variants)}")
+        elif ref.variant not in variants[ref.model]:
+            problems.append(f"{where}.variant: model {ref.model!r} has no variant {ref.variant!r}; "
+                            f"its variants are {sorted(variants[ref.model])}")
+
+    for i, ex in enumerate(phases.training):
+        check(f"phases.training.{i}", ex)
+        if not scale.contains(ex.stated_score):
+            problems.append(f"phases.training.{i}.stated_score: {ex.stated_score} is outside the scale "
+                            f"{scale.min}..{scale.max}")
+    for i, ref in enumerate(phases.practice):
+        check(f"phases.practice.{i}", ref)
+    for i, gold in enumerate(quality.gold):
+        check(f"quality.gold.{i}", gold)
+        if not (scale.contains(gold.min_score) and scale.contains(gold.max_score)):
+            problems.append(f"quality.gold.{i}: min_score and max_score must lie on the scale {scale.min}..{scale.max}")
+    for i, model in enumerate(phases.practice_models):
+        if model not in variants:
+            problems.append(f"phases.practice_models.{i}: unknown model {model!r}; the models are {sorted(variants)}")
+    if phases.practice_models and set(phases.practice_models) >= set(variants):
+        problems.append("phases.practice_models: every model is practice-only, so no trial would be left")
+    return problems
