@@ -66,3 +66,11 @@ def bumpy_plane(n: int = 30, seed: int = 1) -> tuple[np.ndarray, np.ndarray]:
             a, b, c, d = i * n + j, (i + 1) * n + j, (i + 1) * n + j + 1, i * n + j + 1
             f += [[a, b, c], [a, c, d]]
     return v, np.array(f, dtype=np.int64)
+
+
+def blob(subdivisions: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """A closed, smooth, irregular shape: an icosphere stretched to an ellipsoid (1, 0.7, 0.5) with a gentle
+    low-frequency bump. Its triangles have distinct edge lengths and its vertex norms spread over a range."""
+    v, f = sphere(subdivisions)
+    bump = 1.0 + 0.15 * np.sin(3 * v[:, 0]) * np.cos(2 * v[:, 1])
+    return v * bump[:, None] * np.array([1.0, 0.7, 0.5]), f

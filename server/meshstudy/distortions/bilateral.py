@@ -41,7 +41,7 @@ from meshstudy.geometry.normals import face_cross
 VERSION = "1"
 MAX_ITERATIONS = 100
 # A ball query that would pair more vertex-triangle couples than this is refused (memory ~ 100 bytes a pair).
-MAX_PAIRS = 40_000_000
+MAX_PAIRS = 20_000_000
 
 
 class BilateralParams(BaseModel):
@@ -67,17 +67,14 @@ class BilateralParams(BaseModel):
 
 def _pairs(points: np.ndarray, tree: cKDTree, radius: float) -> tuple[np.ndarray, np.ndarray]:
     """All (point, centroid) index pairs within ``radius``, as two flat int arrays."""
-    counts = tree.query_ball_point(points, radius, return_length=True)
-    total = int(np.sum(counts))
+    total = int(np.sum(tree.query_ball_point(points, radius, return_length=True)))
     if total > MAX_PAIRS:
         raise DistortionParameterError(
             f"bilateral: sigma_f is too large for this mesh ({total:,} vertex-triangle pairs within 2 sigma_f, "
             f"limit {MAX_PAIRS:,}); use a smaller sigma_f or units='mean_edge'"
         )
-    lists = tree.query_ball_point(points, radius)
-    rows = np.repeat(np.arange(len(points)), counts)
-    cols = np.fromiter((j for lst in lists for j in lst), dtype=np.int64, count=total)
-    return rows, cols
+    found = cKDTree(points).sparse_distance_matrix(tree, radius, output_type="ndarray")
+    return found["i"].astype(np.int64), found["j"].astype(np.int64)
 
 
 def _gauss(d2: np.ndarray, sigma: float) -> np.ndarray:
