@@ -48,10 +48,14 @@ class Scale(_Strict):
 
     min: int = 0
     max: int = 10
-    labels: dict[int, str] = Field(default_factory=lambda: {0: "identical", 10: "very dissimilar"})
+    labels: dict[int, str] = Field(
+        default_factory=dict, description="point -> label; default: min 'identical', max 'very dissimilar'"
+    )
 
     @model_validator(mode="after")
     def _check_range(self) -> Scale:
+        if not self.labels:
+            self.labels = {self.min: "identical", self.max: "very dissimilar"}
         if self.max <= self.min:
             raise ValueError(f"scale.max ({self.max}) must be greater than scale.min ({self.min})")
         if self.max - self.min > 100:
