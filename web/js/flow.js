@@ -1,0 +1,496 @@
+/**
+ * The trial-flow controller: consent -> WebGL and window check -> instructions -> training -> practice ->
+ * trials -> questionnaire -> saving -> finish, resuming a stored session at its first unrated trial. One
+ * job: decide what comes next. It drives the view (DOM), the viewer (3D), the recorder and the outbox, and
+ * talks to the server only through the api client.
+ * @module flow
+ */
+
+import { ApiError } from './api.js';
+import { checkWebGL, checkWindowSize } from './capabilities.js';
+import { GlbCache } from './glb-cache.js';
+import { InteractionRecorder } from './interaction.js';
+import { Outbox, newRatingId, backoffDelay } from './outbox.js';
+import { normalizeRendering } from './rendering.js';
+import { readJSON, writeJSON } from './storage.js';
+
+/** Query parameters never forwarded as the participant's external ids. */
+const NOT_EXTERNAL = new Set(['study']);
+
+/**
+ * @typedef {import('./api.js').Trial} Trial
+ * @typedef {import('./api.js').SessionState} SessionState
+ */
+
+export class StudyFlow {
+  /**
+   * @param {object} deps
+   * @param {import('./api.js').ApiClient} deps.api
+   * @param {(handlers: import('./view.js').ViewHandlers) => import('./view.js').StudyView} deps.makeView
+   * @param {(container: HTMLElement, settings: import('./rendering.js').RenderSettings,
+   *          hooks: import('./viewer.js').ViewerHooks, options: object) => import('./viewer.js').PairViewer} deps.makeViewer
+   * @param {import('./storage.js').KeyValueStore} deps.store
+   * @param {string} deps.studyId
+   * @param {URLSearchParams} deps.query
+   * @param {() => number} [deps.now] ms clock
+   */
+  constructor(deps) {
+    this.api = deps.api;
+    this.store = deps.store;
+    this.studyId = deps.studyId;
+    this.query = deps.query;
+    this.makeViewer = deps.makeViewer;
+    this.now = deps.now ?? (() => performance.now());
+    this.view = deps.makeView({
+      consent: () => this.onConsent(),
+      retryCheck: () => this.onConsent(),
+      instructionsDone: () => this._resolveStep?.(),
+      interludeDone: () => this._resolveStep?.(),
+      score: (s) => this.onScore(s),
+      next: () => this.onNext(),
+      resetView: () => this.viewer?.resetView(),
+      questionnaire: () => this.onQuestionnaire(),
+      retryError: () => window.location.reload(),
+    });
+    this.recorder = new InteractionRecorder({ now: this.now });
+    this.glbs = new GlbCache();
+    /** @type {import('./viewer.js').PairViewer|null} */
+    this.viewer = null;
+    /** @type {*} */
+    this.study = null;
+    /** @type {SessionState|null} */
+    this.state = null;
+    /** @type {Outbox|null} */
+    this.outbox = null;
+    /** @type {(() => void)|null} */
+    this._resolveStep = null;
+    /** @type {{trial: Trial, shownAt: number, score: number|null, scoreAt: number, minMs: number, ready: boolean}|null} */
+    this.current = null;
+    this.sessionKey = `meshstudy.session.${this.studyId}`;
+  }
+
+  /** Load the study, then resume the stored session or ask for consent. */
+  async start() {
+    window.addEventListener('online', () => this._onlineChanged());
+    window.addEventListener('offline', () => this._onlineChanged());
+    window.addEventListener('resize', () => this._checkWindowDuringStudy());
+    window.addEventListener('blur', () => this.recorder.focusLost());
+    this._onlineChanged();
+    try {
+      this.study = await this.api.study(this.studyId);
+    } catch (err) {
+      this.view.showError(err instanceof ApiError && err.status === 404
+        ? `There is no open study called "${this.studyId}". Please check the link you were given.`
+        : `The study could not be loaded: ${errorText(err)}. Please check your connection and try again.`);
+      return;
+    }
+    this.settings = normalizeRendering(this.study.rendering);
+    this.minWindow = this.study.quality?.min_window ?? { width: 0, height: 0 };
+    this.view.setTitle(this.study.title ?? 'Perception study');
+    this.view.buildScale(this.study.scale ?? { min: 0, max: 10, labels: {} });
+    const saved = readJSON(this.store, this.sessionKey, null);
+    if (saved && saved.session_id && saved.token) {
+      this.api.setToken(saved.token);
+      try {
+        const state = await this.api.session(saved.session_id);
+        if (!this._passesChecks()) return;
+        await this.resume(state, false);
+        return;
+      } catch (err) {
+        if (!(err instanceof ApiError) || (err.status !== 404 && err.status !== 401)) {
+          this.view.showError(`Your progress could not be loaded: ${errorText(err)}. Please try again.`);
+          return;
+        }
+        writeJSON(this.store, this.sessionKey, undefined);
+        this.api.setToken(null);
+      }
+    }
+    this.view.showConsent(this.study.phases?.consent_markdown ?? '');
+  }
+
+  /** The participant agreed (or asked to check again): check the browser, then create the session. */
+  async onConsent() {
+    if (!this._passesChecks()) return;
+    this.view.setConsentBusy(true);
+    try {
+      const res = await this.api.startSession(this.studyId, {
+        consent: true,
+        external: this._externalIds(),
+        screen: { width: window.screen.width, height: window.screen.height, device_pixel_ratio: window.devicePixelRatio || 1 },
+        user_agent: navigator.userAgent,
+      });
+      const saved = readJSON(this.store, this.sessionKey, null);
+      const token = res.token ?? (saved && saved.session_id === res.session_id ? saved.token : null);
+      if (!token) {
+        this.view.showError('You have already started this study in another browser or on another device. '
+          + 'Please continue it there.');
+        return;
+      }
+      writeJSON(this.store, this.sessionKey, { session_id: res.session_id, token });
+      this.api.setToken(token);
+      await this.resume(await this.api.session(res.session_id), true);
+    } catch (err) {
+      this.view.showError(`The study could not be started: ${errorText(err)}.`);
+    } finally {
+      this.view.setConsentBusy(false);
+    }
+  }
+
+  /**
+   * Continue a session: instructions and training when nothing is rated yet, else straight to the first
+   * unrated trial (a rating still in the outbox counts as rated: it will arrive).
+   * @param {SessionState} state
+   * @param {boolean} fresh a session just created
+   */
+  async resume(state, fresh) {
+    this.state = state;
+    document.body.dataset.sessionId = state.session_id;
+    if (state.completion_code) {
+      this._finish(state);
+      return;
+    }
+    this._makeOutbox(state.session_id);
+    const outbox = /** @type {Outbox} */ (this.outbox);
+    const trials = state.trials ?? [];
+    const untouched = trials.every((t) => !t.rated && !outbox.has(t.id));
+    if (fresh || untouched) {
+      this.view.showInstructions(this.study.phases?.instructions_markdown ?? '');
+      await this._step();
+      await this._training(state.training ?? []);
+    }
+    await this._trials();
+  }
+
+  /** @param {number} score */
+  onScore(score) {
+    const c = this.current;
+    if (!c || !c.ready) return;
+    c.score = score;
+    c.scoreAt = this.recorder.elapsed();
+    if (this.recorder.firstInteraction === null) this.recorder.firstInteraction = c.scoreAt;
+    this._updateNext();
+  }
+
+  /** "Next": a training example ends, or a trial's rating is queued and sent. */
+  onNext() {
+    if (this._resolveStep) { this._resolveStep(); return; }
+    const c = this.current;
+    if (!c || !c.ready || c.score === null || this.recorder.elapsed() < c.minMs) return;
+    const now = this.now();
+    const body = {
+      rating_id: newRatingId(),
+      score: c.score,
+      response_time_ms: Math.round(this.recorder.elapsed()),
+      interaction: this.recorder.summary({ width: window.innerWidth, height: window.innerHeight }, now - c.shownAt),
+    };
+    this.current = null;
+    /** @type {Outbox} */ (this.outbox).add(c.trial.id, body);
+    this._resolveTrial?.();
+  }
+
+  async onQuestionnaire() {
+    const { answers, missing } = this.view.readQuestionnaire();
+    if (missing.length) {
+      this.view.questionnaireError(`Please answer: ${missing.join('; ')}.`);
+      return;
+    }
+    writeJSON(this.store, `meshstudy.answers.${this.state?.session_id}`, answers);
+    await this._complete(answers);
+  }
+
+  // ---- steps ----
+
+  /** @returns {Promise<void>} resolves when the current screen's continue button (or Next) is pressed */
+  _step() {
+    return new Promise((resolve) => {
+      this._resolveStep = () => { this._resolveStep = null; resolve(); };
+    });
+  }
+
+  /** @param {import('./api.js').Example[]} examples the 0 and 10 examples with their stated scores */
+  async _training(examples) {
+    const labels = this.study.scale?.labels ?? {};
+    for (let i = 0; i < examples.length; i++) {
+      const ex = examples[i];
+      const label = labels[String(ex.stated_score)];
+      this.view.prepareViewing({
+        mode: 'training',
+        progressLabel: `Training example ${i + 1} of ${examples.length}`,
+        progressValue: (i + 1) / examples.length,
+        sideLabels: ex.reference_url ? { left: 'Original', right: 'Processed' } : { left: 'Shape', right: null },
+        caption: `${ex.caption ? `${ex.caption} ` : ''}This pair is an example of a score of ${ex.stated_score}${label ? ` (${label})` : ''}.`,
+        statedScore: ex.stated_score,
+        nextText: i + 1 < examples.length ? 'Next example' : 'Continue',
+      });
+      this.glbs.prefetch([examples[i + 1]?.reference_url, examples[i + 1]?.stimulus_url]);
+      const step = this._step();
+      await this._load(ex.reference_url ? { left: ex.reference_url, right: ex.stimulus_url } : { left: ex.stimulus_url, right: null }, 'left');
+      this.view.setNext(true, 'Press Enter or click to go on.');
+      await step;
+    }
+  }
+
+  async _trials() {
+    const outbox = /** @type {Outbox} */ (this.outbox);
+    const trials = /** @type {SessionState} */ (this.state).trials ?? [];
+    const practice = trials.filter((t) => t.kind === 'practice');
+    const real = trials.filter((t) => t.kind !== 'practice');
+    let announcedPractice = false;
+    for (let i = 0; i < trials.length; i++) {
+      const trial = trials[i];
+      if (trial.rated || outbox.has(trial.id)) continue;
+      if (trial.kind === 'practice' && !announcedPractice) {
+        announcedPractice = true;
+        this.view.showInterlude('Practice', `First, ${practice.length} practice ${practice.length === 1 ? 'pair' : 'pairs'}, `
+          + 'to get used to the task. These ratings are not part of the results.');
+        await this._step();
+      }
+      if (trial.kind !== 'practice' && i > 0 && trials[i - 1].kind === 'practice') {
+        this.view.showInterlude('The study begins', `Practice is over. Now come the ${real.length} pairs of the study itself.`);
+        await this._step();
+      }
+      const k = trial.kind === 'practice' ? practice.indexOf(trial) + 1 : real.indexOf(trial) + 1;
+      const n = trial.kind === 'practice' ? practice.length : real.length;
+      await this._runTrial(trial, trial.kind === 'practice' ? `Practice ${k} of ${n}` : `Trial ${k} of ${n}`, (k - 1) / n,
+        trials.slice(i + 1).find((t) => !t.rated && !outbox.has(t.id)));
+    }
+    const fields = this.study.phases?.questionnaire ?? [];
+    if (fields.length) {
+      this.view.showQuestionnaire(fields, readJSON(this.store, `meshstudy.answers.${this.state?.session_id}`, {}));
+    } else {
+      await this._complete({});
+    }
+  }
+
+  /**
+   * @param {Trial} trial
+   * @param {string} label
+   * @param {number} progress
+   * @param {Trial|undefined} nextTrial prefetched while this one is viewed
+   */
+  async _runTrial(trial, label, progress, nextTrial) {
+    const single = !trial.reference_url;
+    const refLeft = trial.reference_side !== 'right';
+    this.view.prepareViewing({
+      mode: 'trial', progressLabel: label, progressValue: progress,
+      sideLabels: single ? { left: 'Shape', right: null }
+        : { left: refLeft ? 'Original' : 'Processed', right: refLeft ? 'Processed' : 'Original' },
+      nextText: 'Next',
+    });
+    document.body.dataset.trialId = String(trial.id);
+    document.body.dataset.trialPosition = String(trial.position);
+    const minMs = Math.max(0, Number(this.study.quality?.min_viewing_seconds ?? 0) * 1000);
+    this.current = { trial, shownAt: this.now(), score: null, scoreAt: 0, minMs, ready: false };
+    this.recorder.reset();
+    this.view.setNext(false, 'Loading…');
+    const done = new Promise((resolve) => { this._resolveTrial = () => { this._resolveTrial = null; resolve(undefined); }; });
+    const urls = single ? { left: trial.stimulus_url, right: null }
+      : refLeft ? { left: trial.reference_url, right: trial.stimulus_url } : { left: trial.stimulus_url, right: trial.reference_url };
+    await this._load(urls, refLeft ? 'left' : 'right');
+    this.glbs.prefetch([nextTrial?.reference_url, nextTrial?.stimulus_url]);
+    const c = /** @type {NonNullable<StudyFlow['current']>} */ (this.current);
+    c.ready = true;
+    this.recorder.start(/** @type {import('./viewer.js').PairViewer} */ (this.viewer).cameraState());
+    this._updateNext();
+    if (minMs > 0) {
+      this._minTimer = setInterval(() => {
+        this._updateNext();
+        if (!this.current || this.recorder.elapsed() >= minMs) clearInterval(this._minTimer);
+      }, 250);
+    }
+    await done;
+    clearInterval(this._minTimer);
+  }
+
+  /**
+   * Load a pair into the viewer, with the loading indicator; retries (every 3 s, or when back online)
+   * until it works, telling the participant what is happening.
+   * @param {import('./viewer.js').PairUrls} urls
+   * @param {'left'|'right'} referenceSide
+   */
+  async _load(urls, referenceSide) {
+    if (!this.viewer) {
+      this.viewer = this.makeViewer(this.view.stage, /** @type {*} */ (this.settings), {
+        onGestureStart: () => this.recorder.gestureStart(),
+        onCameraChange: (s) => this.recorder.cameraChanged(s),
+        onGestureEnd: () => this.recorder.gestureEnd(),
+      }, { fetchBuffer: (/** @type {string} */ url) => this.glbs.get(url) });
+      this._applyCanvasSize();
+    }
+    this.view.setLoading(true);
+    for (let attempt = 1; ; attempt++) {
+      try {
+        await this.viewer.show(urls, { referenceSide });
+        break;
+      } catch (err) {
+        this.view.setNext(false, navigator.onLine ? `Could not load the shapes (${errorText(err)}); retrying…`
+          : 'You are offline: the shapes will load when the connection returns.');
+        await new Promise((resolve) => {
+          const t = setTimeout(resolve, Math.min(10000, 1000 * attempt));
+          window.addEventListener('online', () => { clearTimeout(t); resolve(undefined); }, { once: true });
+        });
+      }
+    }
+    this.view.setLoading(false);
+  }
+
+  _updateNext() {
+    const c = this.current;
+    if (!c || !c.ready) return;
+    const left = Math.ceil((c.minMs - this.recorder.elapsed()) / 1000);
+    if (c.score === null) this.view.setNext(false, left > 0 ? `Choose a score. Next unlocks in ${left} s.` : 'Choose a score to continue.');
+    else if (left > 0) this.view.setNext(false, `Please keep looking: Next unlocks in ${left} s.`);
+    else this.view.setNext(true, 'Press Enter or click Next.');
+  }
+
+  /**
+   * Everything rated: wait until the server has every rating, send the answers, then show the code.
+   * @param {Record<string, *>} answers
+   */
+  async _complete(answers) {
+    const outbox = /** @type {Outbox} */ (this.outbox);
+    const sessionId = /** @type {SessionState} */ (this.state).session_id;
+    this.viewer?.dispose();
+    this.viewer = null;
+    const showPending = () => {
+      const n = outbox.pending().length;
+      this.view.showSaving(n ? `Sending your last ${n === 1 ? 'rating' : `${n} ratings`} to the server…`
+        + (navigator.onLine ? '' : ' You are offline: this continues when the connection returns.') : 'Saving your answers…');
+    };
+    showPending();
+    const tick = setInterval(showPending, 500);
+    await outbox.whenEmpty();
+    for (let attempt = 1; ; attempt++) {
+      try {
+        await this.api.questionnaire(sessionId, answers);
+        const state = await this.api.session(sessionId);
+        if (state.completion_code) {
+          clearInterval(tick);
+          this._finish(state);
+          return;
+        }
+        if ((state.trials ?? []).some((t) => !t.rated && !outbox.has(t.id))) {
+          clearInterval(tick);
+          await this.resume(state, false); // the server lacks a rating (e.g. rejected): rate it again
+          return;
+        }
+      } catch (err) {
+        if (err instanceof ApiError && err.status >= 400 && err.status < 500 && err.status !== 408 && err.status !== 429) {
+          clearInterval(tick);
+          if (err.status === 422) {
+            this.view.showQuestionnaire(this.study.phases?.questionnaire ?? [], answers);
+            this.view.questionnaireError(`The server did not accept the answers: ${err.detail}`);
+          } else {
+            this.view.showError(`Your answers could not be saved: ${err.detail}`);
+          }
+          return;
+        }
+      }
+      await new Promise((r) => setTimeout(r, backoffDelay(attempt, 500, 10000)));
+    }
+  }
+
+  /** @param {SessionState} state */
+  _finish(state) {
+    this.outbox?.stop();
+    this.viewer?.dispose();
+    this.viewer = null;
+    const redirect = state.redirect_url ?? null;
+    this.view.showFinish(this.study.phases?.finish_markdown ?? '', /** @type {string} */ (state.completion_code), redirect);
+    document.body.dataset.completionCode = String(state.completion_code);
+    if (redirect) {
+      let left = 10;
+      const tick = () => {
+        if (left <= 0) { window.location.assign(redirect); return; }
+        this.view.setRedirectCountdown(`(you will be taken there automatically in ${left} s)`);
+        left -= 1;
+        setTimeout(tick, 1000);
+      };
+      tick();
+    }
+  }
+
+  // ---- helpers ----
+
+  /** @param {string} sessionId */
+  _makeOutbox(sessionId) {
+    if (this.outbox) return;
+    this.outbox = new Outbox({
+      store: this.store,
+      key: `meshstudy.outbox.${sessionId}`,
+      send: (item) => this.api.putRating(sessionId, item.trial_id, item.body),
+      onChange: ({ pending, retrying }) => {
+        this.view.setPending(pending);
+        this.view.setOffline(!navigator.onLine || (retrying && pending > 0));
+      },
+      onDropped: (item, result) => {
+        console.warn(`rating of trial ${item.trial_id} not stored (${result.status}): ${result.detail}`);
+      },
+    });
+    this.view.setPending(this.outbox.pending().length);
+    this.outbox.flush();
+  }
+
+  _onlineChanged() {
+    this.view.setOffline(!navigator.onLine);
+    if (navigator.onLine) this.outbox?.flush();
+  }
+
+  /** @returns {boolean} WebGL and window size both fine; otherwise the check screen says what to do */
+  _passesChecks() {
+    const gl = checkWebGL();
+    if (!gl.ok) {
+      this.view.showCheck(gl.message);
+      document.body.dataset.check = 'webgl';
+      return false;
+    }
+    const size = checkWindowSize({ width: window.innerWidth, height: window.innerHeight }, this.minWindow);
+    if (!size.ok) {
+      this.view.showCheck(size.message);
+      document.body.dataset.check = 'window';
+      return false;
+    }
+    delete document.body.dataset.check;
+    return true;
+  }
+
+  _checkWindowDuringStudy() {
+    if (document.body.dataset.screen === 'check' && document.body.dataset.check === 'window') {
+      const size = checkWindowSize({ width: window.innerWidth, height: window.innerHeight }, this.minWindow);
+      if (size.ok) {
+        if (this.state) this.resume(this.state, false); else this.onConsent();
+      } else {
+        this.view.showCheck(size.message);
+      }
+      return;
+    }
+    if (document.body.dataset.screen !== 'view') { this.view.setWindowTooSmall(null); return; }
+    const size = checkWindowSize({ width: window.innerWidth, height: window.innerHeight }, this.minWindow);
+    this.view.setWindowTooSmall(size.ok ? null : size.message);
+  }
+
+  _applyCanvasSize() {
+    const c = this.settings?.canvas;
+    const stage = this.view.stage;
+    if (c && c !== 'fill') {
+      stage.classList.add('fixed-size');
+      stage.style.width = `${c.width}px`;
+      stage.style.height = `${c.height}px`;
+    }
+  }
+
+  /** @returns {Record<string, string>} crowd ids from the URL (PROLIFIC_PID, STUDY_ID, SESSION_ID, ...) */
+  _externalIds() {
+    /** @type {Record<string, string>} */
+    const out = {};
+    for (const [k, v] of this.query) {
+      if (!NOT_EXTERNAL.has(k) && /^[A-Za-z0-9_]{1,64}$/.test(k) && v.length <= 200) out[k] = v;
+    }
+    return out;
+  }
+}
+
+/** @param {*} err @returns {string} */
+function errorText(err) {
+  return err instanceof Error ? err.message.replace(/[.\s]+$/, '') : String(err);
+}

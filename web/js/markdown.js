@@ -1,0 +1,62 @@
+/**
+ * A small, safe Markdown renderer for the study's consent, instruction and finish texts: headings,
+ * paragraphs, bullet and numbered lists, **bold**, *italic*, `code`, [links](https://...). Everything is
+ * HTML-escaped first, so a config can never inject markup or script. One job: text in, HTML string out.
+ * @module markdown
+ */
+
+/** @param {string} s @returns {string} */
+export function escapeHtml(s) {
+  return s.replace(/&/g, '&amp;').replace(/</g, '&lt;').replace(/>/g, '&gt;').replace(/"/g, '&quot;').replace(/'/g, '&#39;');
+}
+
+/** @param {string} text already escaped @returns {string} */
+function inline(text) {
+  return text
+    .replace(/`([^`]+)`/g, '<code>$1</code>')
+    .replace(/\*\*([^*]+)\*\*/g, '<strong>$1</strong>')
+    .replace(/(^|[^*])\*([^*\s][^*]*)\*/g, '$1<em>$2</em>')
+    .replace(/\[([^\]]+)\]\(((?:https?:\/\/|\/)[^)\s]+)\)/g, '<a href="$2" target="_blank" rel="noopener noreferrer">$1</a>');
+}
+
+/**
+ * @param {string} source Markdown
+ * @returns {string} HTML (headings start at h2: the page owns h1)
+ */
+export function renderMarkdown(source) {
+  const lines = escapeHtml(String(source ?? '')).replace(/\r\n?/g, '\n').split('\n');
+  /** @type {string[]} */
+  const out = [];
+  /** @type {string[]} */
+  let para = [];
+  /** @type {{tag: string, items: string[]}|null} */
+  let list = null;
+  const flush = () => {
+    if (para.length) out.push(`<p>${inline(para.join(' '))}</p>`);
+    para = [];
+    if (list) out.push(`<${list.tag}>${list.items.map((i) => `<li>${inline(i)}</li>`).join('')}</${list.tag}>`);
+    list = null;
+  };
+  for (const raw of lines) {
+    const line = raw.trim();
+    let m;
+    if (!line) { flush(); continue; }
+    if ((m = /^(#{1,4})\s+(.*)$/.exec(line))) {
+      flush();
+      const level = Math.min(6, m[1].length + 1);
+      out.push(`<h${level}>${inline(m[2])}</h${level}>`);
+    } else if ((m = /^[-*+]\s+(.*)$/.exec(line)) || (m = /^\d+[.)]\s+(.*)$/.exec(line))) {
+      const tag = /^\d/.test(line) ? 'ol' : 'ul';
+      if (para.length || (list && list.tag !== tag)) flush();
+      if (!list) list = { tag, items: [] };
+      list.items.push(m[1]);
+    } else if (list && /^\s/.test(raw)) {
+      list.items[list.items.length - 1] += ` ${line}`;
+    } else {
+      if (list) flush();
+      para.push(line);
+    }
+  }
+  flush();
+  return out.join('\n');
+}
