@@ -36,27 +36,38 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, n
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Angle-weighted unit vertex normals ``(n, 3)`` (as trimesh's ``vertex_normals``).
 
-    Each face adds its unit normal times its interior angle at the corner. A vertex that no valid face
-    touches gets a zero vector, which callers treat as "no normal".
+    Each valid face adds its unit normal times its interior angle at the corner. A vertex that no valid face
+    touches gets a zero vector, which callers treat as "no normal". The corner angles are
+    ``atan2(|e x e'|, e . e')``; ``|e x e'|`` is twice the face area at every corner, so one cross product
+    per face serves all three.
     """
-    n = len(vertices)
-    normals, valid = face_normals(vertices, faces)
-    f = faces[valid]
-    fn = normals[valid]
-    tri = vertices[f]  # (k, 3, 3)
-    angles = np.empty((len(f), 3))
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    n = len(v)
+    vt = np.ascontiguousarray(v.T)
+    p0, p1, p2 = (np.take(vt, f[:, c], axis=1) for c in range(3))
+    e01, e02, e12 = p1 - p0, p2 - p0, p2 - p1
+    cross = np.empty_like(e01)
+    cross[0] = e01[1] * e02[2] - e01[2] * e02[1]
+    cross[1] = e01[2] * e02[0] - e01[0] * e02[2]
+    cross[2] = e01[0] * e02[1] - e01[1] * e02[0]
+    norm = np.sqrt(np.einsum("ij,ij->j", cross, cross))
+    valid = norm > degenerate_tolerance(v)
+    inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=valid)
+    unit = cross * inv
+    dots = (np.einsum("ij,ij->j", e01, e02), -np.einsum("ij,ij->j", e01, e12), np.einsum("ij,ij->j", e02, e12))
+    out = np.zeros((3, n))
     for c in range(3):
-        a = tri[:, (c + 1) % 3] - tri[:, c]
-        b = tri[:, (c + 2) % 3] - tri[:, c]
-        angles[:, c] = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
-    out = np.zeros((n, 3))
-    for c in range(3):
-        _accumulate(out, f[:, c], fn * angles[:, c, None])
-    length = np.linalg.norm(out, axis=1)
+        angle = np.arctan2(norm, dots[c])
+        angle[~valid] = 0.0
+        idx = f[:, c]
+        for d in range(3):
+            out[d] += np.bincount(idx, weights=unit[d] * angle, minlength=n)
+    length = np.sqrt(np.einsum("ij,ij->j", out, out))
     ok = length > 0
-    out[ok] /= length[ok, None]
-    out[~ok] = 0.0
-    return out
+    out[:, ok] /= length[ok]
+    out[:, ~ok] = 0.0
+    return np.ascontiguousarray(out.T)
 
 
 def _accumulate(out: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:

@@ -37,21 +37,40 @@ class EdgeTopology:
 
 
 def edge_topology(faces: np.ndarray) -> EdgeTopology:
-    """Build :class:`EdgeTopology` for ``faces`` (m, 3) in O(m log m)."""
-    m = len(faces)
-    directed = np.stack([faces, np.roll(faces, -1, axis=1)], axis=2).reshape(-1, 2)  # (3m, 2)
-    undirected = np.sort(directed, axis=1)
-    edges, inverse, counts = np.unique(undirected, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
+    """Build :class:`EdgeTopology` for ``faces`` (m, 3) in O(m log m).
+
+    Each undirected edge is keyed by the scalar ``lo * n + hi`` (n = largest index + 1), so one argsort of
+    3m integers groups the half-edges (a row-wise ``np.unique(axis=0)`` is ten times slower). The two faces
+    of an interior edge are listed in face order (the half-edge of the lower face first).
+    """
+    f = np.asarray(faces, dtype=np.int64)
+    m = len(f)
+    if m == 0:
+        empty = np.zeros((0, 2), dtype=np.int64)
+        none = np.zeros(0, dtype=np.int64)
+        return EdgeTopology(empty, np.zeros((0, 3), np.int64), none, none, empty, np.zeros(0, dtype=bool))
+    tail = f.reshape(-1)  # half-edge h = 3 * face + corner goes from corner c to corner c + 1
+    head = f[:, [1, 2, 0]].reshape(-1)
+    n = int(f.max()) + 1
+    lo = np.minimum(tail, head)
+    key = lo * n + np.maximum(tail, head)
+    order = np.argsort(key)
+    sorted_key = key[order]
+    is_start = np.empty(len(key), dtype=bool)
+    is_start[0] = True
+    np.not_equal(sorted_key[1:], sorted_key[:-1], out=is_start[1:])
+    starts = np.flatnonzero(is_start)
+    counts = np.diff(np.append(starts, len(key)))
+    unique_key = sorted_key[starts]
+    edges = np.column_stack([unique_key // n, unique_key % n])
+    inverse = np.empty(len(key), dtype=np.int64)
+    inverse[order] = np.cumsum(is_start) - 1
     face_edges = inverse.reshape(m, 3)
     interior = np.flatnonzero(counts == 2)
-    # For each directed half-edge, its face; group the half-edges by edge to find the pairs.
-    order = np.argsort(inverse, kind="stable")
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    first = order[starts[interior]]
-    second = order[starts[interior] + 1]
+    h1, h2 = order[starts[interior]], order[starts[interior] + 1]
+    first, second = np.minimum(h1, h2), np.maximum(h1, h2)
     interior_faces = np.column_stack([first // 3, second // 3])
-    inconsistent = directed[first, 0] == directed[second, 0]
+    inconsistent = tail[first] == tail[second]
     return EdgeTopology(edges, face_edges, counts, interior, interior_faces, inconsistent)
 
 
