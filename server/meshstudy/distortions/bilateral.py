@@ -62,7 +62,9 @@ class BilateralParams(BaseModel):
         description="how `iterations` > 1 is read: 'reapply' to the filter's own output, or 'widen': one pass "
         "with sigma_f * sqrt(iterations)",
     )
-    mollify: bool = Field(default=True, description="use mollified normals (Jones et al.); false: raw face normals")
+    mollify: bool = Field(
+        default=True, description="true: mollified normals (Jones et al.), false: the raw face normals"
+    )
 
 
 def _pairs(points: np.ndarray, tree: cKDTree, radius: float) -> tuple[np.ndarray, np.ndarray]:

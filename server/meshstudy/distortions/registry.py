@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal, get_args, get_origin
 
 import numpy as np
 from pydantic import BaseModel, ValidationError
@@ -52,12 +52,16 @@ class Distortion:
                 f"distortion '{self.name}': {problems}. Allowed parameters: {allowed}"
             ) from None
 
-    def describe_params(self) -> str:
-        """Every parameter with its type, default and description, for error messages and ``--list``."""
-        return "; ".join(
+    def param_descriptions(self) -> list[str]:
+        """One line per parameter: public name, type, default and description (for ``--list``)."""
+        return [
             f"{f.alias or k} ({_describe(f)}{': ' + f.description if f.description else ''})"
             for k, f in self.params_model.model_fields.items()
-        )
+        ]
+
+    def describe_params(self) -> str:
+        """Every parameter with its type, default and description, for error messages."""
+        return "; ".join(self.param_descriptions())
 
     def params_record(self, params: Mapping[str, Any] | BaseModel | None = None) -> dict[str, Any]:
         """The full, validated parameter set as JSON-ready data (defaults filled in, public names), the form
@@ -90,8 +94,17 @@ class Distortion:
         return out
 
 
+def _type_name(annotation: Any) -> str:
+    if get_origin(annotation) is Literal:
+        return "one of " + ", ".join(repr(a) for a in get_args(annotation))
+    args = get_args(annotation)
+    if args:  # a union such as int | None
+        return " or ".join(_type_name(a) for a in args)
+    return "none" if annotation is type(None) else getattr(annotation, "__name__", str(annotation))
+
+
 def _describe(field_info: Any) -> str:
-    ann = getattr(field_info.annotation, "__name__", str(field_info.annotation))
+    ann = _type_name(field_info.annotation)
     default = field_info.default
     return f"{ann}, default {default!r}" if default is not None and str(default) != "PydanticUndefined" else ann
 
