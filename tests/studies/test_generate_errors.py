@@ -92,6 +92,7 @@ def test_a_region_that_does_not_fit_the_mesh(tmp_path: Path, capsys: pytest.Capt
     assert code == 2
     line = one_error_line(err)
     assert f"{cfg}: models.0.variants.0.region:" in line and "999999" in line
+    assert not (tmp_path / "out").exists()  # checked before anything is made
 
 
 def _file_variant_config(tmp_path: Path, reference: Mesh, variant: Mesh) -> Path:

@@ -82,7 +82,7 @@ class _Job:
     kind: str  # "original", "distortion", "file" or "rescore"
     out_dir: str
     record: dict[str, Any]  # the StimulusRecord fields known before computing
-    steps: list[dict[str, Any]] = field(default_factory=list)  # in order: distortion, params, seed, region, where
+    steps: list[dict[str, Any]] = field(default_factory=list)  # in order: distortion, params, seed, mask, where
     vertices: np.ndarray | None = None  # the start: a file variant's vertices (conformity checked); None: original
 
 
@@ -157,12 +157,12 @@ def run_generation(
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ConfigError(f"{out}: the output path exists and is not a folder; choose another --out")
-    (out / STIMULI_DIR).mkdir(parents=True, exist_ok=True)
     mdir = models_dir_from_env(models_dir)
     if mdir is not None and not mdir.is_dir():
         raise ConfigError(f"{mdir}: the models directory does not exist (from --models-dir or MESHSTUDY_MODELS_DIR)")
 
-    models, jobs, placeholders = _plan(config, base, mdir, out)
+    models, jobs, placeholders = _plan(config, base, mdir, out)  # every check: nothing is written before them
+    (out / STIMULI_DIR).mkdir(parents=True, exist_ok=True)
     previous = _previous(out) if reuse else {}
     stats = GenerationStats()
     todo: list[_Job] = []
@@ -221,6 +221,7 @@ def _plan(
 ) -> tuple[list[ModelRecord], list[_Job], list[str]]:
     """Load the references and variant files, check them, and list the jobs (in config order)."""
     from meshstudy.distortions import get as get_distortion
+    from meshstudy.distortions.regions import region_mask
     from meshstudy.shapes import get as get_shape
 
     source = config.source
@@ -270,6 +271,7 @@ def _plan(
         order.append(sid)
         # variant id -> (start vertices or None for the original, distortion steps, recipe): for 'after'
         chains: dict[str, tuple[np.ndarray | None, list[dict[str, Any]], str]] = {}
+        masks: dict[str, np.ndarray] = {}  # region (as JSON) -> vertex mask on the original
         for j, variant in enumerate(spec.variants):
             vwhere = f"{where}.variants.{j}"
             sid = stimulus_id(spec.id, variant.id)
@@ -306,8 +308,15 @@ def _plan(
                 start, steps, parent_recipe = (
                     (None, [], None) if variant.after is None else chains[variant.after]
                 )
+                key = json.dumps(region, sort_keys=True)
+                if key not in masks:
+                    try:
+                        # regions are places on the model: their mask comes from the original, also for 'after'
+                        masks[key] = region_mask(ref.vertices, ref.faces, region)
+                    except MeshstudyError as exc:
+                        raise ConfigError(f"{vwhere}.region: {exc}") from None
                 step = {
-                    "distortion": distortion.name, "params": params, "seed": variant.seed, "region": region,
+                    "distortion": distortion.name, "params": params, "seed": variant.seed, "mask": masks[key],
                     "where": vwhere,
                 }
                 recipe = _recipe(
@@ -384,12 +393,14 @@ def _execute(todo: list[_Job], n_workers: int, progress: bool, total: int, done:
             for job in todo:
                 yield _run_job(job)
                 bar.update(1)
+            _REFERENCES.clear()
             return
         # Jobs of one model go to the pool together, so each worker builds a model's metric reference once.
         with ProcessPoolExecutor(max_workers=n_workers) as pool:
             for record in pool.map(_run_job, todo, chunksize=1):
                 yield record
                 bar.update(1)
+    _REFERENCES.clear()  # do not keep a model's metric reference alive after the run
 
 
 _REFERENCES: dict[str, Any] = {}  # per process: ref_key -> meshstudy.metrics Reference
@@ -440,17 +451,11 @@ def _vertices(job: _Job) -> np.ndarray:
         assert job.vertices is not None
         return job.vertices
     from meshstudy.distortions import get
-    from meshstudy.distortions.regions import region_mask
 
     v = job.ref_vertices if job.vertices is None else job.vertices
     for step in job.steps:  # one step, or the chain of 'after' variants ending with this one
         try:
-            # regions are places on the model: their mask comes from the original, whatever the input
-            mask = region_mask(job.ref_vertices, job.faces, step["region"])
-        except MeshstudyError as exc:
-            raise ConfigError(f"{step['where']}.region: {exc}") from None
-        try:
-            v = get(step["distortion"]).apply(v, job.faces, step["params"], seed=step["seed"], mask=mask)
+            v = get(step["distortion"]).apply(v, job.faces, step["params"], seed=step["seed"], mask=step["mask"])
         except MeshstudyError as exc:
             raise ConfigError(f"{step['where']}: {exc}") from None
     return v
