@@ -25,7 +25,8 @@ def conformity_problem(reference: Mesh, distorted: Mesh) -> str | None:
     if reference.n_vertices != distorted.n_vertices:
         hint = (
             "the file was probably re-indexed on export (duplicate vertices merged or unreferenced ones "
-            "dropped); re-export without merging vertices, or load with process=False in trimesh"
+            "dropped); re-export without merging vertices, or load with process=False in trimesh; if it is "
+            "another mesh altogether, compare the two with the hausdorff / surface_rms metrics"
         )
         return (
             f"{dist} does not conform to {ref}: {distorted.n_vertices} vertices vs {reference.n_vertices} "

@@ -68,7 +68,14 @@ def _parse_off(text: str, where: str) -> tuple[np.ndarray, np.ndarray]:
         if all(len(r) >= 4 and r[0] == "3" for r in face_rows):
             faces = np.array([r[1:4] for r in face_rows], dtype=np.int64).reshape(m, 3)
         else:
+            for k, r in enumerate(face_rows):
+                if len(r) < 1 + int(r[0]):
+                    raise MeshFormatError(
+                        f"{where}: face {k} announces {r[0]} corners but lists {len(r) - 1} indices: {' '.join(r)!r}"
+                    )
             faces = _fan([[int(i) for i in r[1 : 1 + int(r[0])]] for r in face_rows], where)
+    except MeshFormatError:
+        raise
     except ValueError:
         raise MeshFormatError(f"{where}: a face line is not 'k i1 ... ik' with integer indices") from None
     return vertices, faces
@@ -99,6 +106,11 @@ def _parse_obj(text: str, where: str) -> tuple[np.ndarray, np.ndarray]:
                 idx = [int(p.split("/", 1)[0]) for p in parts[1:]]
             except ValueError:
                 raise MeshFormatError(f"{where}:{lineno}: bad face indices: {line.strip()!r}") from None
+            if 0 in idx:
+                raise MeshFormatError(
+                    f"{where}:{lineno}: OBJ vertex indices start at 1 (or count back from -1); 0 is not valid: "
+                    f"{line.strip()!r}"
+                )
             # OBJ indices are 1-based; negative ones count back from the last vertex read so far.
             polygons.append([i - 1 if i > 0 else len(verts) + i for i in idx])
         # vt, vn, g, o, s, usemtl, mtllib ...: ignored (materials are never opened)
@@ -145,7 +157,46 @@ def _load_with_trimesh(data: bytes, ext: str, where: str, folder: Path | None) -
         raise MeshFormatError(f"{where}: cannot read as {ext.upper()}: {exc}") from None
     vertices = np.asarray(getattr(loaded, "vertices", np.zeros((0, 3))), dtype=np.float64)
     faces = np.asarray(getattr(loaded, "faces", np.zeros((0, 3))), dtype=np.int64)
+    if ext == "ply":
+        polygons = _ply_polygons(getattr(loaded, "metadata", {}))
+        if polygons is not None:
+            faces = polygons if polygons.dtype != object else _fan([list(map(int, p)) for p in polygons], where)
+            if faces.ndim == 2 and faces.shape[1] > 3:
+                faces = _fan_rows(faces)
     return vertices, faces
+
+
+def _ply_polygons(metadata: dict) -> np.ndarray | None:
+    """The raw face lists of a PLY as trimesh read them: (m, k) ints, or an object array of index arrays.
+
+    trimesh triangulates PLY polygons itself, but groups the faces by corner count and splits a quad into
+    (0, 1, 2), (2, 3, 0) after all the triangles: that reorders faces. Returns None if there is nothing to fix.
+    """
+    raw = metadata.get("_ply_raw") if isinstance(metadata, dict) else None
+    if not raw or "face" not in raw:
+        return None
+    data = raw["face"].get("data")
+    names = ("vertex_indices", "vertex_index")
+    if isinstance(data, dict):
+        arr = next((data[k] for k in names if k in data), None)
+    elif isinstance(data, np.ndarray) and data.dtype.names:
+        name = next((k for k in names if k in data.dtype.names), data.dtype.names[0])
+        arr = data[name]["f1"] if data[name].dtype.names else data[name]
+    else:
+        return None
+    if arr is None:
+        return None
+    arr = np.asarray(arr)
+    if arr.dtype != object and (arr.ndim != 2 or arr.shape[1] == 3):
+        return None  # all triangles: trimesh kept them in order
+    return arr.astype(np.int64) if arr.dtype != object else arr
+
+
+def _fan_rows(polygons: np.ndarray) -> np.ndarray:
+    """Fan-triangulate (m, k) polygons from their first corner, polygon by polygon: (m (k - 2), 3)."""
+    k = polygons.shape[1]
+    tris = [np.column_stack([polygons[:, 0], polygons[:, j], polygons[:, j + 1]]) for j in range(1, k - 1)]
+    return np.stack(tris, axis=1).reshape(-1, 3)
 
 
 def parse_mesh(data: bytes, ext: str, name: str = "<bytes>", folder: Path | None = None) -> Mesh:
