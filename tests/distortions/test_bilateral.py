@@ -104,7 +104,14 @@ def test_repeat_readings() -> None:
 
 def test_absurd_sigma_is_refused_not_run(monkeypatch: pytest.MonkeyPatch) -> None:
     v, f = blob(3)
-    monkeypatch.setattr(bilateral_module, "MAX_PAIRS", 100_000)  # the real limit is 20 million pairs
+    monkeypatch.setattr(bilateral_module, "MAX_PAIRS", 100_000)  # the real limit is 2e9 pairs
     BILATERAL.apply(v, f, {})  # ~20 triangles a vertex: fine
     with pytest.raises(DistortionParameterError, match="sigma_f is too large"):
         BILATERAL.apply(v, f, {"sigma_f": 10.0, "units": "model"})
+
+
+def test_chunked_work_gives_the_same_result(monkeypatch: pytest.MonkeyPatch) -> None:
+    v, f = blob(3)
+    whole = BILATERAL.apply(v, f, {"sigma_f": 1.5})
+    monkeypatch.setattr(bilateral_module, "CHUNK_PAIRS", 500)  # dozens of chunks
+    assert np.array_equal(BILATERAL.apply(v, f, {"sigma_f": 1.5}), whole)

@@ -28,6 +28,7 @@ and "10 times" without saying how; so both readings are parameters:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -40,8 +41,10 @@ from meshstudy.geometry.normals import face_cross
 
 VERSION = "1"
 MAX_ITERATIONS = 100
-# A ball query that would pair more vertex-triangle couples than this is refused (memory ~ 100 bytes a pair).
-MAX_PAIRS = 20_000_000
+# Vertex-triangle pairs are processed in chunks of CHUNK_PAIRS (memory ~ 200 bytes a pair); a ball query that
+# would pair more than MAX_PAIRS in all (minutes of work: sigma_f far larger than the mesh) is refused.
+CHUNK_PAIRS = 2_000_000
+MAX_PAIRS = 2_000_000_000
 
 
 class BilateralParams(BaseModel):
@@ -67,16 +70,41 @@ class BilateralParams(BaseModel):
     )
 
 
-def _pairs(points: np.ndarray, tree: cKDTree, radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """All (point, centroid) index pairs within ``radius``, as two flat int arrays."""
-    total = int(np.sum(tree.query_ball_point(points, radius, return_length=True)))
+def _ball_mean(
+    points: np.ndarray,
+    tree: cKDTree,
+    radius: float,
+    weigh: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> np.ndarray:
+    """For each point (k, 3): the weighted mean of targets over the centroids within ``radius``.
+
+    ``weigh(p, q)`` gets the points ``p`` (j, 3) and centroid indices ``q`` (j,) of j (point, centroid) pairs
+    and returns their weights (j,) and targets (j, 3). Points without a pair (or zero total weight) keep
+    their position. Work is done in chunks of at most ``CHUNK_PAIRS`` pairs, so memory stays bounded.
+    """
+    counts = np.asarray(tree.query_ball_point(points, radius, return_length=True), dtype=np.int64)
+    total = int(counts.sum())
     if total > MAX_PAIRS:
         raise DistortionParameterError(
             f"bilateral: sigma_f is too large for this mesh ({total:,} vertex-triangle pairs within 2 sigma_f, "
             f"limit {MAX_PAIRS:,}); use a smaller sigma_f or units='mean_edge'"
         )
-    found = cKDTree(points).sparse_distance_matrix(tree, radius, output_type="ndarray")
-    return found["i"].astype(np.int64), found["j"].astype(np.int64)
+    out = points.copy()
+    cum = np.cumsum(counts)
+    start = 0
+    while start < len(points):
+        base = cum[start - 1] if start else 0
+        stop = max(start + 1, int(np.searchsorted(cum, base + CHUNK_PAIRS, side="right")))
+        chunk = points[start:stop]
+        found = cKDTree(chunk).sparse_distance_matrix(tree, radius, output_type="ndarray")
+        rows, cols = found["i"].astype(np.int64), found["j"].astype(np.int64)
+        w, target = weigh(chunk[rows], cols)
+        k = np.bincount(rows, weights=w, minlength=len(chunk))
+        acc = np.column_stack([np.bincount(rows, weights=w * target[:, d], minlength=len(chunk)) for d in range(3)])
+        ok = k > 0
+        out[start:stop][ok] = acc[ok] / k[ok, None]
+        start = stop
+    return out
 
 
 def _gauss(d2: np.ndarray, sigma: float) -> np.ndarray:
@@ -91,8 +119,7 @@ def bilateral_pass(
     Returns new vertices (n, 3); inactive vertices are copied unchanged.
     """
     n = len(vertices)
-    tri = vertices[faces]  # (m, 3, 3)
-    centroids = tri.mean(axis=1)
+    centroids = vertices[faces].mean(axis=1)
     cross = face_cross(vertices, faces)
     area = 0.5 * np.linalg.norm(cross, axis=1)
     tree = cKDTree(centroids)
@@ -101,22 +128,19 @@ def bilateral_pass(
     if len(idx) == 0 or len(faces) == 0:
         return out
 
-    def weighted_mean(points: np.ndarray, rows: np.ndarray, targets: np.ndarray, w: np.ndarray) -> np.ndarray:
-        k = np.bincount(rows, weights=w, minlength=len(points))
-        acc = np.column_stack([np.bincount(rows, weights=w * targets[:, d], minlength=len(points)) for d in range(3)])
-        return np.where(k[:, None] > 0, acc / np.where(k > 0, k, 1.0)[:, None], points)
-
     if mollify:
         # Mollified copy: every vertex smoothed once by the non-robust filter with sigma_f / 2, centroids as
         # predictors; its face normals are the n_q of the main pass.
         sm = sigma_f / 2
+
+        def mollifier(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            return area[q] * _gauss(np.sum((centroids[q] - p) ** 2, axis=1), sm), centroids[q]
+
         used = np.zeros(n, dtype=bool)
         used[faces.ravel()] = True
         uidx = np.flatnonzero(used)
-        r, c = _pairs(vertices[uidx], tree, 2 * sm)
-        d2 = np.sum((centroids[c] - vertices[uidx][r]) ** 2, axis=1)
         moll = vertices.copy()
-        moll[uidx] = weighted_mean(vertices[uidx], r, centroids[c], area[c] * _gauss(d2, sm))
+        moll[uidx] = _ball_mean(vertices[uidx], tree, 2 * sm, mollifier)
         mc = face_cross(moll, faces)
     else:
         mc = cross
@@ -126,15 +150,14 @@ def bilateral_pass(
     fallback = (ml == 0) & (raw_l > 0)  # a face that collapsed when mollified keeps its own normal
     normals[fallback] = cross[fallback] / raw_l[fallback, None]
 
-    p = vertices[idx]
-    rows, cols = _pairs(p, tree, 2 * sigma_f)
-    pr = p[rows]
-    nq = normals[cols]
-    height = np.einsum("ij,ij->i", pr - centroids[cols], nq)
-    proj = pr - height[:, None] * nq
-    d2f = np.sum((centroids[cols] - pr) ** 2, axis=1)
-    w = area[cols] * _gauss(d2f, sigma_f) * _gauss(height * height, sigma_g)
-    out[idx] = weighted_mean(p, rows, proj, w)
+    def predictor(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        nq = normals[q]
+        height = np.einsum("ij,ij->i", p - centroids[q], nq)
+        proj = p - height[:, None] * nq
+        d2f = np.sum((centroids[q] - p) ** 2, axis=1)
+        return area[q] * _gauss(d2f, sigma_f) * _gauss(height * height, sigma_g), proj
+
+    out[idx] = _ball_mean(vertices[idx], tree, 2 * sigma_f, predictor)
     return out
 
 
