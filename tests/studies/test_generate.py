@@ -156,3 +156,17 @@ def test_progress_bar_stays_off_when_stderr_is_not_a_terminal(
     manifest = generate_study(cfg, out_dir=tmp_path / "out", progress=True)
     assert [s.id for s in manifest.stimuli] == ["b--original"]
     assert capsys.readouterr().err == ""
+
+
+def test_master_files_read_back_bit_for_bit() -> None:
+    from meshstudy.geometry.io import parse_mesh
+    from meshstudy.geometry.mesh import Mesh
+    from meshstudy.studies.generate import off_bytes
+
+    rng = np.random.default_rng(7)
+    v = rng.normal(size=(500, 3)) * 10.0 ** rng.integers(-300, 300, size=(500, 1))
+    v[0] = [-0.0, 5e-324, 1.7976931348623157e308]
+    f = rng.integers(0, 500, size=(40, 3))
+    back = parse_mesh(off_bytes(Mesh(v, f)), "off")
+    assert np.array_equal(back.vertices, v) and np.array_equal(back.faces, f)
+    assert np.signbit(back.vertices[0, 0])
