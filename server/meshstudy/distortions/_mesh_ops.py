@@ -24,7 +24,10 @@ def bbox_diagonal(vertices: np.ndarray, faces: np.ndarray) -> float:
 def unique_edges(faces: np.ndarray) -> np.ndarray:
     """Undirected edges (e, 2), each once, smaller index first."""
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    return np.unique(np.sort(directed, axis=1), axis=0)
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    n = int(hi.max()) + 1 if len(hi) else 1
+    key = np.unique(lo * n + hi)  # one int64 key per edge: far faster than np.unique(axis=0)
+    return np.column_stack([key // n, key % n]).astype(np.int64)
 
 
 def mean_edge_length(vertices: np.ndarray, faces: np.ndarray) -> float:
