@@ -8,6 +8,7 @@ Fixtures:
 
 from __future__ import annotations
 
+import contextlib
 import shutil
 import threading
 from collections.abc import Iterator
@@ -110,3 +111,120 @@ def static_server(glb_dir: Path) -> Iterator[str]:
 
 def have_node() -> bool:
     return shutil.which("node") is not None
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The real app: `meshstudy serve` of the demo study on a temporary SQLite file, on a free loopback port.
+
+DEMO_CONFIG = REPO / "study_configs" / "demo.yaml"
+RESEARCHER_TOKEN = "web-tests-researcher-token-0123456789"
+#: The page's minimum viewing time in these tests (the demo's own is longer; waiting it out adds nothing).
+TEST_MIN_VIEWING_SECONDS = 0.6
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def demo_config_for_tests(port: int) -> dict[str, Any]:
+    """study_configs/demo.yaml with a shorter minimum viewing time, a redirect back to the test server, and
+    (only if the demo has none) the paper's two training examples and one practice pair."""
+    import yaml
+
+    data = yaml.safe_load(DEMO_CONFIG.read_text(encoding="utf-8"))
+    data.setdefault("quality", {})["min_viewing_seconds"] = TEST_MIN_VIEWING_SECONDS
+    phases = data.setdefault("phases", {})
+    first = data["models"][0]
+    if not phases.get("training"):
+        phases["training"] = [
+            {"model": first["id"], "variant": "reference", "stated_score": 0, "caption": "The same shape twice."},
+            {"model": first["id"], "variant": first["variants"][-1]["id"], "stated_score": 10,
+             "caption": "A very visible difference."},
+        ]
+    if not phases.get("practice"):
+        phases["practice"] = [{"model": data["models"][-1]["id"], "variant": data["models"][-1]["variants"][1]["id"]}]
+    phases["redirect_url_template"] = f"http://127.0.0.1:{port}/?done={{completion_code}}&pid={{PROLIFIC_PID}}"
+    return data
+
+
+class LiveServer:
+    """A running `meshstudy serve` process and its SQLite file."""
+
+    def __init__(self, base: str, db_path: Path, config: dict[str, Any]) -> None:
+        self.base = base
+        self.db_path = db_path
+        self.config = config
+
+    def query(self, sql: str, *params: Any) -> list[tuple[Any, ...]]:
+        import sqlite3
+
+        con = sqlite3.connect(f"file:{self.db_path}?mode=ro", uri=True)
+        try:
+            return con.execute(sql, params).fetchall()
+        finally:
+            con.close()
+
+
+@contextlib.contextmanager
+def run_live_server(tmp: Path) -> Iterator[LiveServer]:
+    """Start `meshstudy serve` of the test demo config in ``tmp``; stop it on exit (also outside pytest)."""
+    import os
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    import yaml
+
+    if not DEMO_CONFIG.is_file():
+        raise FileNotFoundError(f"{DEMO_CONFIG} is missing")
+    port = free_port()
+    config = demo_config_for_tests(port)
+    cfg_path = tmp / "demo.yaml"
+    cfg_path.write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
+    db_path = tmp / "study.sqlite"
+    env = {**os.environ, "MESHSTUDY_RESEARCHER_TOKEN": RESEARCHER_TOKEN}
+    log_path = tmp / "server.log"
+    with log_path.open("w") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "meshstudy", "serve", str(cfg_path), "--db", f"sqlite:///{db_path}",
+             "--host", "127.0.0.1", "--port", str(port), "--data-dir", str(tmp / "data"), "--no-progress"],
+            stdout=log, stderr=subprocess.STDOUT, env=env, cwd=tmp,
+        )
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 180
+        try:
+            while True:
+                if proc.poll() is not None:
+                    log.flush()
+                    raise RuntimeError(f"meshstudy serve exited ({proc.returncode}):\n{log_path.read_text()[-3000:]}")
+                try:
+                    with urllib.request.urlopen(f"{base}/api/health", timeout=2) as r:
+                        if r.status == 200:
+                            break
+                except OSError:
+                    pass
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"meshstudy serve did not come up in 180 s:\n{log_path.read_text()[-3000:]}")
+                time.sleep(0.2)
+            yield LiveServer(base, db_path, config)
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+@pytest.fixture(scope="session")
+def live_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    """The demo study served by the real app on a temporary SQLite file (see :func:`run_live_server`)."""
+    if not DEMO_CONFIG.is_file():
+        pytest.skip(f"{DEMO_CONFIG} is missing")
+    with run_live_server(tmp_path_factory.mktemp("live")) as server:
+        yield server

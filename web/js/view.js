@@ -174,6 +174,11 @@ export class StudyView {
     $('next-button').textContent = o.nextText;
     this.setNext(false, '');
     this.showScreen('view');
+    // A new pair starts with the focus on its (screen-reader) heading, not on last pair's score: the first
+    // arrow key then starts from the bottom of the scale, digits and Enter work as everywhere on this screen.
+    const heading = $('view-heading');
+    heading.tabIndex = -1;
+    heading.focus({ preventScroll: true });
   }
 
   /** @param {boolean} loading shows the loading indicator over the stage */
