@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from meshstudy.geometry.topology import edge_topology
 from meshstudy.metrics import Reference, compute
 from tests.metrics.meshes import box, flat_grid, rotation, sphere
 
@@ -51,7 +52,7 @@ def test_fnvang_known_answer_on_a_cube():
 
     def angles(x):
         out = []
-        for fa, fb in ref.topology.interior_faces:
+        for fa, fb in edge_topology(f).interior_faces:
             na = np.cross(x[f[fa, 1]] - x[f[fa, 0]], x[f[fa, 2]] - x[f[fa, 0]])
             nb = np.cross(x[f[fb, 1]] - x[f[fb, 0]], x[f[fb, 2]] - x[f[fb, 0]])
             cos = na @ nb / np.linalg.norm(na) / np.linalg.norm(nb)

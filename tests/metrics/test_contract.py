@@ -197,3 +197,20 @@ def test_many_variants_reuse_one_reference_and_match_compute():
     for _ in range(3):
         w = v + 0.01 * rng.normal(size=v.shape)
         assert ref.compute(w) == pytest.approx(compute(v, w, f), rel=1e-12)
+
+
+def test_chunked_passes_give_the_same_values(monkeypatch):
+    from meshstudy.metrics import reference
+
+    v, f = sphere(2)
+    w = v + 0.01 * np.random.default_rng(3).normal(size=v.shape)
+    w[f[5]] = w[f[5, 0]]  # one collapsed distorted face: the masked paths too
+    names = list(conforming_metrics())
+    whole = Reference(v, f).evaluate(w, names)
+    per_whole = {n: Reference(v, f).per_element(w, n) for n in names}
+    monkeypatch.setattr(reference, "_CHUNK", 7)
+    parts = Reference(v, f).evaluate(w, names)
+    assert parts.values == pytest.approx(whole.values, rel=1e-13)
+    assert parts.diagnostics == whole.diagnostics
+    for n in names:
+        np.testing.assert_allclose(Reference(v, f).per_element(w, n), per_whole[n], rtol=1e-13)

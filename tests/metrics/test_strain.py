@@ -141,6 +141,13 @@ def test_projection_removes_tangential_displacement():
     assert values["ase_projected"] == 0.0
 
 
+def test_reference_vertex_normals_are_the_geometry_ones():
+    from meshstudy.geometry.normals import vertex_normals
+
+    v, f = box()
+    np.testing.assert_allclose(Reference(v, f).vertex_normals, vertex_normals(v, f), atol=1e-15)
+
+
 def test_projection_keeps_normal_displacement():
     v, f = flat_grid(6)
     w = v.copy()

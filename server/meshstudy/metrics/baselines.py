@@ -35,16 +35,20 @@ def unit_columns(x: np.ndarray, norms: np.ndarray, valid: np.ndarray) -> np.ndar
     return x * inv
 
 
-def normal_angles(normals: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """Angle (radians, in [0, pi]) between the unit normals of each face pair.
+def normal_angles(normals: np.ndarray, face_a: np.ndarray, face_b: np.ndarray) -> np.ndarray:
+    """Angle (radians, in [0, pi]) between the unit normals of faces ``face_a[e]`` and ``face_b[e]``.
 
-    ``normals``: (3, m) unit face normals; ``pairs``: (k, 2) face indices. Uses
-    ``atan2(|na x nb|, na . nb)``, accurate for tiny and near-pi angles alike. Returns (k,).
+    ``normals``: (3, m) unit face normals; ``face_a``, ``face_b``: (k,) face indices. Uses Kahan's
+    ``2 atan2(|na - nb|, |na + nb|)``, accurate for tiny and near-pi angles alike (as
+    ``atan2(|na x nb|, na . nb)``, with fewer operations). Returns (k,).
     """
-    na = normals[:, pairs[:, 0]]
-    nb = normals[:, pairs[:, 1]]
-    dot = np.einsum("ij,ij->j", na, nb)
-    return np.arctan2(column_norms(cross_columns(na, nb)), dot)
+    na = np.take(normals, face_a, axis=1)
+    nb = np.take(normals, face_b, axis=1)
+    diff = na - nb
+    na += nb
+    out = np.arctan2(column_norms(diff), column_norms(na))
+    out *= 2.0
+    return out
 
 
 def ftar(ref_area: np.ndarray, dist_area: np.ndarray) -> float:

@@ -6,25 +6,26 @@ reference dihedral angles and the edge weights, degenerate-face masks, the refer
 bounding-box diagonal. :meth:`Reference.compute` then costs a few passes over (m,) arrays per variant.
 
 Arrays are kept as (3, m) / (3, n) rows (one row per coordinate) so that the kernels do component-wise
-arithmetic on contiguous (m,) arrays.
+arithmetic on contiguous (m,) arrays, and every per-variant pass runs over chunks of faces (or edges), so
+its temporaries stay in cache and the memory of a variant grows by a few (m,) outputs only.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
 
 from meshstudy.geometry.mesh import as_faces, as_vertices
-from meshstudy.geometry.normals import degenerate_tolerance, vertex_normals
+from meshstudy.geometry.normals import angle_weighted_normals, degenerate_tolerance
 from meshstudy.geometry.topology import edge_topology, referenced_vertices
 from meshstudy.metrics import baselines, displacement, strain, surface
 from meshstudy.metrics.registry import MetricInputError, get, resolve
 
 _ASE = ("ase", "ase_projected", "ase_weighted", "ase_projected_weighted")
+_CHUNK = 1 << 16  # faces or edges per pass of the per-variant kernels
 
 
 @dataclass
@@ -33,6 +34,7 @@ class Diagnostics:
 
     - ``degenerate_faces``: reference faces of (near) zero area, left out of the strain sums;
     - ``degenerate_distorted_faces``: distorted faces of (near) zero area (valid input: a stretch of 0);
+      None when no requested metric needed the distorted areas (only ``ftar`` and ``fnvang`` do);
     - ``inconsistent_edges``: interior edges whose two faces traverse them the same way (orientation is used
       as given, not fixed);
     - ``nonmanifold_edges``: edges with more than two faces (they count neither for FNVANG nor for weights);
@@ -42,7 +44,7 @@ class Diagnostics:
     """
 
     degenerate_faces: int = 0
-    degenerate_distorted_faces: int = 0
+    degenerate_distorted_faces: int | None = None
     inconsistent_edges: int = 0
     nonmanifold_edges: int = 0
     fnvang_edges_used: int = 0
@@ -107,11 +109,16 @@ class Reference:
         self.vertices = v
         self.faces = f
         self.n_vertices, self.n_faces = len(v), len(f)
-        self._vt = np.ascontiguousarray(v.T)
-        self._f0, self._f1, self._f2 = (np.ascontiguousarray(f[:, c]) for c in range(3))
+        index = np.int32 if self.n_vertices < 2**31 and self.n_faces < 2**31 else np.int64
+        self._f0, self._f1, self._f2 = (np.ascontiguousarray(f[:, c], dtype=index) for c in range(3))
 
-        a = self._gather(self._vt, self._f1) - self._gather(self._vt, self._f0)
-        b = self._gather(self._vt, self._f2) - self._gather(self._vt, self._f0)
+        vt = np.ascontiguousarray(v.T)
+        p0 = np.take(vt, self._f0, axis=1)
+        a = np.take(vt, self._f1, axis=1)
+        a -= p0
+        b = np.take(vt, self._f2, axis=1)
+        b -= p0
+        del p0, vt
         cross = baselines.cross_columns(a, b)
         cross_norm = baselines.column_norms(cross)
         self.tolerance = degenerate_tolerance(v)
@@ -121,22 +128,31 @@ class Reference:
         self.area = self.frames.area
         self.total_area = float(self.area.sum())
         self.all_area = 0.5 * cross_norm  # FTAR sums over all faces
-        self._normals = baselines.unit_columns(cross, cross_norm, self.valid)
+        self._vertex_normals = angle_weighted_normals(f, self.n_vertices, a, b, cross, cross_norm, self.valid)
+        normals = baselines.unit_columns(cross, cross_norm, self.valid)
+        del cross, cross_norm
 
         topo = edge_topology(f)
-        self.topology = topo
+        self.n_inconsistent = topo.n_inconsistent
+        self.n_nonmanifold = topo.n_nonmanifold_edges
+        self.n_interior_edges = len(topo.interior)
+        self.interior_edges = topo.edges[topo.interior].astype(index)
+        """(k, 2) vertex pairs of the interior edges (two faces each): the elements of ``fnvang``'s per-edge
+        form."""
         pairs = topo.interior_faces
-        both_valid = self.valid[pairs[:, 0]] & self.valid[pairs[:, 1]] if len(pairs) else np.zeros(0, bool)
-        self._edge_pairs = pairs[both_valid]
-        self._edge_ids = np.flatnonzero(both_valid)
-        self._phi_ref = baselines.normal_angles(self._normals, self._edge_pairs)
-        self.weights = strain.dihedral_weights(self.n_faces, self._edge_pairs, self._phi_ref)
-        self._vertex_normals = np.ascontiguousarray(vertex_normals(v, f).T)
+        del topo
+        both_valid = self.valid[pairs[:, 0]] & self.valid[pairs[:, 1]]
+        self._edge_a = np.ascontiguousarray(pairs[both_valid, 0], dtype=index)
+        self._edge_b = np.ascontiguousarray(pairs[both_valid, 1], dtype=index)
+        self._edge_ids = np.flatnonzero(both_valid).astype(index)
+        del pairs, both_valid
+        self._phi_ref = _edge_angles(normals, self._edge_a, self._edge_b)
+        del normals
+        self.weights = strain.dihedral_weights(self.n_faces, self._edge_a, self._edge_b, self._phi_ref)
         self.referenced = referenced_vertices(f, self.n_vertices)
         used = v[self.referenced]
         self.diagonal = float(np.linalg.norm(used.max(axis=0) - used.min(axis=0)))
         self.n_degenerate = int((~self.valid).sum())
-        self.n_interior_edges = len(pairs)
 
     # ----------------------------------------------------------------- public API
     @property
@@ -144,16 +160,16 @@ class Reference:
         """Reference-only diagnostics (degenerate faces, orientation, non-manifold edges)."""
         return Diagnostics(
             degenerate_faces=self.n_degenerate,
-            inconsistent_edges=self.topology.n_inconsistent,
-            nonmanifold_edges=self.topology.n_nonmanifold_edges,
-            fnvang_edges_used=len(self._edge_pairs),
-            fnvang_edges_left_out=self.n_interior_edges - len(self._edge_pairs),
+            inconsistent_edges=self.n_inconsistent,
+            nonmanifold_edges=self.n_nonmanifold,
+            fnvang_edges_used=len(self._edge_a),
+            fnvang_edges_left_out=self.n_interior_edges - len(self._edge_a),
         )
 
     @property
-    def interior_edges(self) -> np.ndarray:
-        """(k, 2) vertex pairs of all interior edges, the elements of the per-edge form (``fnvang``)."""
-        return self.topology.edges[self.topology.interior]
+    def vertex_normals(self) -> np.ndarray:
+        """(n, 3) angle-weighted unit vertex normals of the reference (zero where a vertex has none)."""
+        return self._vertex_normals.T
 
     def compute(self, dist_vertices: npt.ArrayLike, metrics: Iterable[str] | str | None = None) -> dict[str, float]:
         """Metric values for one distorted mesh: name -> float (NaN when undefined, see :meth:`evaluate`).
@@ -166,14 +182,13 @@ class Reference:
     def evaluate(self, dist_vertices: npt.ArrayLike, metrics: Iterable[str] | str | None = None) -> Evaluation:
         """Like :meth:`compute`, with :class:`Diagnostics` (what was left out, why a value is undefined)."""
         names = resolve(None if metrics is None else (metrics if isinstance(metrics, str) else tuple(metrics)))
-        var = _Variant(self, self._check_distorted(dist_vertices))
+        var = _Variant(self, self._check_distorted(dist_vertices), names)
         values = {name: var.value(name) for name in names}
         diag = self.diagnostics
-        if var.has_dist_normals:
+        if var.dist_valid is not None:
             diag.degenerate_distorted_faces = int((~var.dist_valid).sum())
-        if "fnvang" in names:
-            used = var.fnvang_mask
-            diag.fnvang_edges_used = int(used.sum())
+        if var.fnvang_keep is not None:
+            diag.fnvang_edges_used = int(var.fnvang_keep.sum())
             diag.fnvang_edges_left_out = self.n_interior_edges - diag.fnvang_edges_used
         diag.undefined = {name: var.reasons[name] for name in names if name in var.reasons}
         return Evaluation(values, diag)
@@ -193,20 +208,16 @@ class Reference:
                 f"metric '{name}' is sampled and has no per-element form; use one of the face, edge or "
                 "vertex metrics"
             )
-        return _Variant(self, self._check_distorted(dist_vertices)).per_element(name)
+        return _Variant(self, self._check_distorted(dist_vertices), (name,)).per_element(name)
 
     def per_face(self, dist_vertices: npt.ArrayLike, name: str = "ase") -> np.ndarray:
         """(m,) per-face map of a face metric (``ase``, its variants, ``ftar``); see :meth:`per_element`."""
-        if get(name).element != "face":
-            raise MetricInputError(f"metric '{name}' is not per face (it is per {get(name).element}); "
-                                   "use per_element")
+        kind = get(name).element
+        if kind != "face":
+            raise MetricInputError(f"metric '{name}' is not per face (it is per {kind}); use per_element")
         return self.per_element(dist_vertices, name)
 
     # ----------------------------------------------------------------- helpers
-    @staticmethod
-    def _gather(rows: np.ndarray, index: np.ndarray) -> np.ndarray:
-        return np.take(rows, index, axis=1)
-
     def _check_distorted(self, dist_vertices: npt.ArrayLike) -> np.ndarray:
         try:
             d = as_vertices(dist_vertices, "distorted vertices")
@@ -220,95 +231,93 @@ class Reference:
         return d
 
 
-class _Variant:
-    """The per-variant quantities of one distorted mesh, each computed once and only when needed."""
+def _edge_angles(normals: np.ndarray, face_a: np.ndarray, face_b: np.ndarray) -> np.ndarray:
+    """:func:`baselines.normal_angles` over chunks of edges (k,)."""
+    out = np.empty(len(face_a))
+    for start in range(0, len(face_a), _CHUNK):
+        sl = slice(start, start + _CHUNK)
+        out[sl] = baselines.normal_angles(normals, face_a[sl], face_b[sl])
+    return out
 
-    def __init__(self, ref: Reference, dist: np.ndarray) -> None:
+
+class _Variant:
+    """Everything one distorted mesh needs for the requested metrics, computed in chunked passes."""
+
+    def __init__(self, ref: Reference, dist: np.ndarray, names: tuple[str, ...]) -> None:
         self.ref = ref
         self.dist = dist
         self.reasons: dict[str, str] = {}
-        self.has_dist_normals = False
+        wanted = set(names)
+        m = ref.n_faces
+        self.u = np.ascontiguousarray((dist - ref.vertices).T)  # displacement (3, n): exact differences
+        plain = bool(wanted & {"ase", "ase_weighted"})
+        projected = bool(wanted & {"ase_projected", "ase_projected_weighted"})
+        areas = bool(wanted & {"ftar", "fnvang"})
+        self.density = np.empty(m) if plain else None
+        self.density_projected = np.empty(m) if projected else None
+        self.dist_area = np.empty(m) if areas else None
+        self.dist_valid: np.ndarray | None = None
+        self.fnvang_keep: np.ndarray | None = None
+        self._normals = np.empty((3, m)) if "fnvang" in wanted else None
+        self._tolerance = degenerate_tolerance(dist) if areas else 0.0
+        if plain or areas:
+            self._face_pass(self.u, self.density, self.dist_area)
+            if areas:
+                assert self.dist_area is not None
+                self.dist_valid = 2.0 * self.dist_area > self._tolerance
+        if projected:
+            n = ref._vertex_normals
+            u_proj = n * np.einsum("ij,ij->j", self.u, n)  # only the displacement along the reference normal
+            self._face_pass(u_proj, self.density_projected, None)
+        if "fnvang" in wanted:
+            self._edge_pass()
+        self.lengths = displacement.displacement_lengths(self.u) if wanted & {"rms", "max_disp"} else None
+        self._surface: surface.SurfaceDistances | None = None
 
-    # --- displacement and its gathers
-    @cached_property
-    def u(self) -> np.ndarray:
-        """Displacement (3, n) = distorted - reference, computed once (cancellation-free differences)."""
-        return np.ascontiguousarray((self.dist - self.ref.vertices).T)
-
-    def _edge_differences(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _face_pass(self, u: np.ndarray, density: np.ndarray | None, dist_area: np.ndarray | None) -> None:
+        """One pass over chunks of faces: strain-energy density and/or distorted areas (and normals)."""
         r = self.ref
-        u0 = np.take(u, r._f0, axis=1)
-        da = np.take(u, r._f1, axis=1)
-        da -= u0
-        db = np.take(u, r._f2, axis=1)
-        db -= u0
-        return da, db
+        fr = r.frames
+        for start in range(0, r.n_faces, _CHUNK):
+            sl = slice(start, start + _CHUNK)
+            u0 = np.take(u, r._f0[sl], axis=1)
+            da = np.take(u, r._f1[sl], axis=1)
+            da -= u0
+            db = np.take(u, r._f2[sl], axis=1)
+            db -= u0
+            if density is not None:
+                e1, e2 = strain.principal_strains(*strain.green_strain(fr.part(sl), da, db))
+                density[sl] = strain.energy_density(e1, e2, r.E, r.nu)
+            if dist_area is not None:
+                da += fr.a[:, sl]  # the distorted edges Y1 - Y0 and Y2 - Y0
+                db += fr.b[:, sl]
+                cross = baselines.cross_columns(da, db)
+                norm = baselines.column_norms(cross)
+                np.multiply(norm, 0.5, out=dist_area[sl])
+                if self._normals is not None:
+                    valid = norm > self._tolerance
+                    self._normals[:, sl] = baselines.unit_columns(cross, norm, valid)
 
-    @cached_property
-    def diffs(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._edge_differences(self.u)
-
-    @cached_property
-    def u_projected(self) -> np.ndarray:
-        """Displacement along the reference vertex normals only: ((U . N) N), (3, n)."""
-        n = self.ref._vertex_normals
-        dot = np.einsum("ij,ij->j", self.u, n)
-        return n * dot
-
-    # --- strain
-    def _density(self, projected: bool) -> np.ndarray:
-        da, db = self._edge_differences(self.u_projected) if projected else self.diffs
-        e1, e2 = strain.principal_strains(*strain.green_strain(self.ref.frames, da, db))
-        return strain.energy_density(e1, e2, self.ref.E, self.ref.nu)
-
-    @cached_property
-    def density(self) -> np.ndarray:
-        return self._density(False)
-
-    @cached_property
-    def density_projected(self) -> np.ndarray:
-        return self._density(True)
+    def _edge_pass(self) -> None:
+        r = self.ref
+        assert self._normals is not None and self.dist_valid is not None
+        self._phi_dist = _edge_angles(self._normals, r._edge_a, r._edge_b)
+        if self.dist_valid.all():
+            self.fnvang_keep = np.ones(len(r._edge_a), dtype=bool)
+        else:
+            self.fnvang_keep = self.dist_valid[r._edge_a] & self.dist_valid[r._edge_b]
 
     def _ase_density(self, name: str) -> np.ndarray:
         dens = self.density_projected if "projected" in name else self.density
+        assert dens is not None
         return dens * self.ref.weights if "weighted" in name else dens
 
-    # --- distorted areas and normals
-    @cached_property
-    def dist_cross(self) -> tuple[np.ndarray, np.ndarray]:
-        da, db = self.diffs
-        fr = self.ref.frames
-        cross = baselines.cross_columns(fr.a + da, fr.b + db)
-        self.has_dist_normals = True
-        return cross, baselines.column_norms(cross)
-
-    @cached_property
-    def dist_area(self) -> np.ndarray:
-        return 0.5 * self.dist_cross[1]
-
-    @cached_property
-    def dist_valid(self) -> np.ndarray:
-        return self.dist_cross[1] > degenerate_tolerance(self.dist)
-
-    @cached_property
-    def fnvang_parts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(mask over the reference-valid edges, phi_ref, phi_dist) for the edges FNVANG uses."""
-        r = self.ref
-        cross, norm = self.dist_cross
-        valid = self.dist_valid
-        pairs = r._edge_pairs
-        keep = valid[pairs[:, 0]] & valid[pairs[:, 1]]
-        normals = baselines.unit_columns(cross, norm, valid)
-        phi_dist = baselines.normal_angles(normals, pairs[keep])
-        return keep, r._phi_ref[keep], phi_dist
-
-    @property
-    def fnvang_mask(self) -> np.ndarray:
-        return self.fnvang_parts[0]
-
-    @cached_property
-    def lengths(self) -> np.ndarray:
-        return displacement.displacement_lengths(self.u)
+    def _fnvang_parts(self) -> tuple[np.ndarray, np.ndarray]:
+        keep = self.fnvang_keep
+        assert keep is not None
+        if keep.all():
+            return self.ref._phi_ref, self._phi_dist
+        return self.ref._phi_ref[keep], self._phi_dist[keep]
 
     # --- values
     def value(self, name: str) -> float:
@@ -317,16 +326,15 @@ class _Variant:
             if r.total_area <= 0:
                 self.reasons[name] = "every reference face is degenerate (zero area): the strain is undefined"
                 return float("nan")
-            dens = self._ase_density(name)
-            return float(np.dot(dens, r.area)) / r.total_area
+            return float(np.dot(self._ase_density(name), r.area)) / r.total_area
         if name == "ftar":
-            total = float(r.all_area.sum())
-            if total <= 0:
+            assert self.dist_area is not None
+            if float(r.all_area.sum()) <= 0:
                 self.reasons[name] = "the reference has zero total area"
                 return float("nan")
             return baselines.ftar(r.all_area, self.dist_area)
         if name == "fnvang":
-            _, phi_ref, phi_dist = self.fnvang_parts
+            phi_ref, phi_dist = self._fnvang_parts()
             if len(phi_ref) == 0:
                 self.reasons[name] = (
                     "no interior edge (shared by exactly two non-degenerate faces) to measure normal angles on"
@@ -340,36 +348,36 @@ class _Variant:
                 return float("nan")
             return baselines.fnvang(phi_ref, phi_dist)
         if name in ("rms", "max_disp"):
-            func = displacement.rms if name == "rms" else displacement.max_disp
+            assert self.lengths is not None
             if r.diagonal <= 0:
                 self.reasons[name] = "the reference vertices span no space (zero bounding-box diagonal)"
                 return float("nan")
+            func = displacement.rms if name == "rms" else displacement.max_disp
             return func(self.lengths, r.referenced, r.diagonal)
         if name in ("hausdorff", "surface_rms"):
-            dists = self.surface
-            return dists.hausdorff if name == "hausdorff" else dists.rms
+            if self._surface is None:
+                self._surface = surface.surface_distances(
+                    r.vertices, r.faces, self.dist, r.faces, samples=r.samples, seed=r.seed, diagonal=r.diagonal
+                )
+            return self._surface.hausdorff if name == "hausdorff" else self._surface.rms
         raise AssertionError(f"metric {name} is registered but not computed by Reference")  # pragma: no cover
-
-    @cached_property
-    def surface(self) -> surface.SurfaceDistances:
-        r = self.ref
-        return surface.surface_distances(
-            r.vertices, r.faces, self.dist, r.faces, samples=r.samples, seed=r.seed, diagonal=r.diagonal
-        )
 
     def per_element(self, name: str) -> np.ndarray:
         r = self.ref
         if name in _ASE:
-            out = self._ase_density(name).copy()
+            out = np.array(self._ase_density(name), copy=True)
             out[~r.valid] = np.nan
             return out
         if name == "ftar":
+            assert self.dist_area is not None
             return baselines.ftar_per_face(r.all_area, self.dist_area)
         if name == "fnvang":
-            keep, phi_ref, phi_dist = self.fnvang_parts
+            keep = self.fnvang_keep
+            assert keep is not None
             out = np.full(r.n_interior_edges, np.nan)
-            out[r._edge_ids[keep]] = np.abs(phi_dist - phi_ref)
+            out[r._edge_ids[keep]] = np.abs(self._phi_dist[keep] - r._phi_ref[keep])
             return out
         if name in ("rms", "max_disp"):
+            assert self.lengths is not None
             return displacement.per_vertex(self.lengths, r.referenced, r.diagonal)
         raise AssertionError(f"metric {name} has no per-element form")  # pragma: no cover

@@ -56,6 +56,13 @@ class StrainFrames:
     area: np.ndarray
     valid: np.ndarray
 
+    def part(self, faces: slice) -> StrainFrames:
+        """The frames of a contiguous range of faces (views, no copy)."""
+        return StrainFrames(
+            self.a[:, faces], self.b[:, faces], self.p2[faces], self.pq[faces], self.pr[faces], self.q2[faces],
+            self.qr2[faces], self.r2[faces], self.area[faces], self.valid[faces],
+        )
+
 
 def strain_frames(a: np.ndarray, b: np.ndarray, cross_norm: np.ndarray, valid: np.ndarray) -> StrainFrames:
     """Precompute the kernel coefficients from the reference edges.
@@ -174,15 +181,15 @@ def energy_density(e1: np.ndarray, e2: np.ndarray, E: float = 1.0, nu: float = 0
     return 0.5 * lam * total * total + g * (e1 * e1 + e2 * e2 + e3 * e3)
 
 
-def dihedral_weights(n_faces: int, interior_faces: np.ndarray, phi: np.ndarray) -> np.ndarray:
+def dihedral_weights(n_faces: int, face_a: np.ndarray, face_b: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """Edge weights of section 4.1, shape (m,).
 
-    ``interior_faces`` (k, 2): the two faces of each interior edge used; ``phi`` (k,): the angle between
+    ``face_a``, ``face_b`` (k,): the two faces of each interior edge used; ``phi`` (k,): the angle between
     their unit normals (0 for a flat pair). The interior dihedral angle is ``pi - phi``; alpha_i is the
     smallest over face i's neighbours, and ``w_i = pi - alpha_i`` when alpha_i < pi/2, else 1. A face
     without a neighbour gets 1.
     """
     maxphi = np.full(n_faces, -np.inf)
-    np.maximum.at(maxphi, interior_faces[:, 0], phi)
-    np.maximum.at(maxphi, interior_faces[:, 1], phi)
+    np.maximum.at(maxphi, face_a, phi)
+    np.maximum.at(maxphi, face_b, phi)
     return np.where(np.pi - maxphi < 0.5 * np.pi, maxphi, 1.0)
