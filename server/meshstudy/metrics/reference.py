@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -110,7 +111,9 @@ class Reference:
         self.faces = f
         self.n_vertices, self.n_faces = len(v), len(f)
         index = np.int32 if self.n_vertices < 2**31 and self.n_faces < 2**31 else np.int64
-        self._f0, self._f1, self._f2 = (np.ascontiguousarray(f[:, c], dtype=index) for c in range(3))
+        fi: npt.NDArray[np.signedinteger[Any]] = f.astype(index)
+        self._f0, self._f1, self._f2 = (np.ascontiguousarray(fi[:, c]) for c in range(3))
+        del fi
 
         vt = np.ascontiguousarray(v.T)
         p0 = np.take(vt, self._f0, axis=1)
