@@ -12,12 +12,14 @@ from playwright.sync_api import BrowserContext, Page
 
 from tests.web.conftest import LiveServer
 from tests.web.driver import (
+    answer_questionnaire,
     consent,
     current_trial,
     halves,
     lit_fraction,
     rate_current,
     run_with_mouse,
+    screen,
     screenshot_array,
     session,
     wait_rendered,
@@ -69,7 +71,7 @@ def test_complete_run_by_mouse_stores_every_rating_with_its_interaction(page: Pa
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.goto(f"{live_server.base}/s/demo?PROLIFIC_PID=pid-mouse&STUDY_ID=st&SESSION_ID=se")
     consent(page)
-    checked: dict[str, bool] = {"drawn": False, "same_camera": False}
+    checked: dict[str, Any] = {"drawn": False, "same_camera": False}
 
     def on_trial(page: Page, tid: int) -> None:
         trial = current_trial(page)
@@ -78,7 +80,13 @@ def test_complete_run_by_mouse_stores_every_rating_with_its_interaction(page: Pa
         if trial["kind"] == "trial":
             real = [t for t in session(page)["trials"] if t["kind"] == "trial"]
             assert label == f"Trial {real.index(trial) + 1} of {len(real)}"
+        urls = page.evaluate("[document.getElementById('stage').dataset.leftUrl, "
+                             "document.getElementById('stage').dataset.rightUrl]")
+        ref, stim = trial["reference_url"], trial["stimulus_url"]
+        assert urls == ([ref, stim] if trial["reference_side"] == "left" else [stim, ref])
         if not checked["drawn"]:
+            page.evaluate("window.dispatchEvent(new Event('blur'))")  # the participant looks at another window
+            checked["blurred"] = tid
             left, right = halves(screenshot_array(page))
             assert lit_fraction(left) > 0.03 and lit_fraction(right) > 0.03, "both meshes must be drawn"
             ref_label = page.inner_text(f"#label-{trial['reference_side']}")
@@ -97,6 +105,7 @@ def test_complete_run_by_mouse_stores_every_rating_with_its_interaction(page: Pa
             checked["same_camera"] = True
 
     given = run_with_mouse(page, on_trial=on_trial)
+    blurred = checked.pop("blurred")
     assert checked == {"drawn": True, "same_camera": True}
     code = page.inner_text("#completion-code")
     assert code and code == page.evaluate("document.body.dataset.completionCode")
@@ -114,6 +123,7 @@ def test_complete_run_by_mouse_stores_every_rating_with_its_interaction(page: Pa
         assert interaction["time_on_trial_ms"] >= 1000 * 0.6
         assert interaction["window"] == {"width": 1280, "height": 1024}
         assert interaction["camera_samples"] and len(interaction["camera_samples"][0]) == 8
+    assert [t for t, (_, i, _) in stored.items() if i["focus_losses"]] == [blurred]
     rotated = [i for _, i, _ in stored.values() if i["rotations"] > 0]
     assert len(rotated) == 1 and rotated[0]["rotation_extent_deg"] > 5
     status, done, answers = live_server.query(
@@ -231,6 +241,26 @@ def test_offline_ratings_arrive_exactly_once_when_back_online(page: Page, contex
     assert page.evaluate("document.body.dataset.pending") == "0"
     assert int(page.evaluate("document.body.dataset.trialId")) == session(page)["next_trial_id"]
 
+    # the last rating made offline: the completion code waits until the server has it
+    unrated = sum(1 for t in session(page)["trials"] if not t["rated"])
+    run_with_mouse(page, stop_after=unrated - 1)
+    wait_rendered(page)
+    context.set_offline(True)
+    last = rate_current(page, 9)
+    wait_screen(page, "questionnaire")
+    answer_questionnaire(page)
+    page.click("#questionnaire-button")
+    wait_screen(page, "saving")
+    page.wait_for_timeout(1500)
+    assert screen(page) == "saving" and not page.inner_text("#completion-code")
+    assert "offline" in page.inner_text("#saving-detail")
+    context.set_offline(False)
+    wait_screen(page, "finish", timeout=30_000)
+    assert page.inner_text("#completion-code")
+    stored = ratings_of(live_server, sid)
+    assert stored[last][0] == 9
+    assert len(stored) == len(session(page)["trials"])
+
 
 def test_a_clear_message_when_webgl_is_missing(page: Page, live_server: LiveServer) -> None:
     page.add_init_script("""(() => { const orig = HTMLCanvasElement.prototype.getContext;
@@ -254,3 +284,46 @@ def test_a_clear_message_when_the_window_is_too_small_then_it_goes_on(page: Page
     assert "700 × 450" in message and "too small" in message
     page.set_viewport_size({"width": 1366, "height": 768})
     wait_screen(page, "instructions")
+
+
+def test_the_reference_goes_on_the_side_the_server_chose(page: Page, live_server: LiveServer) -> None:
+    """The demo puts the reference on the left; a counterbalanced study sends 'right' for some trials: the page
+    must draw and label the reference on that side (the server records the side it chose)."""
+
+    def flip(route: Any) -> None:
+        response = route.fetch()
+        body = response.json()
+        for t in body.get("trials", []):
+            t["reference_side"] = "right"
+        route.fulfill(response=response, json=body)
+
+    page.route("**/api/sessions/*", flip)
+    page.set_viewport_size({"width": 1280, "height": 800})
+    page.goto(f"{live_server.base}/s/demo")
+    consent(page)
+    practice = sum(1 for t in session_after_consent(page)["trials"] if t["kind"] == "practice")
+    run_with_mouse(page, stop_after=practice)
+    wait_rendered(page)
+    trial = current_trial(page)
+    assert trial is not None
+    urls = page.evaluate("[document.getElementById('stage').dataset.leftUrl, "
+                         "document.getElementById('stage').dataset.rightUrl]")
+    assert urls == [trial["stimulus_url"], trial["reference_url"]]
+    assert page.inner_text("#label-right") == "Original" and page.inner_text("#label-left") == "Processed"
+
+
+def test_shrinking_the_window_during_the_study_covers_the_views_with_a_message(page: Page,
+                                                                              live_server: LiveServer) -> None:
+    page.set_viewport_size({"width": 1280, "height": 800})
+    page.goto(f"{live_server.base}/s/demo")
+    consent(page)
+    wait_screen(page, "instructions")
+    page.click("#instructions-button")
+    wait_screen(page, "view")
+    wait_rendered(page)
+    assert page.is_hidden("#window-overlay")
+    page.set_viewport_size({"width": 900, "height": 500})
+    page.wait_for_selector("#window-overlay", state="visible")
+    assert "900 × 500" in page.inner_text("#window-overlay-message")
+    page.set_viewport_size({"width": 1366, "height": 768})
+    page.wait_for_selector("#window-overlay", state="hidden")

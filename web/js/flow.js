@@ -286,6 +286,8 @@ export class StudyFlow {
     const done = new Promise((resolve) => { this._resolveTrial = () => { this._resolveTrial = null; resolve(undefined); }; });
     const urls = single ? { left: trial.stimulus_url, right: null }
       : refLeft ? { left: trial.reference_url, right: trial.stimulus_url } : { left: trial.stimulus_url, right: trial.reference_url };
+    this.view.stage.dataset.leftUrl = urls.left ?? '';
+    this.view.stage.dataset.rightUrl = urls.right ?? '';
     await this._load(urls, refLeft ? 'left' : 'right');
     this.glbs.prefetch([nextTrial?.reference_url, nextTrial?.stimulus_url]);
     const c = /** @type {NonNullable<StudyFlow['current']>} */ (this.current);
