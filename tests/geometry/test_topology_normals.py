@@ -77,3 +77,24 @@ def test_vertex_without_valid_face_gets_zero_normal():
     n = vertex_normals(v, np.array([[0, 1, 2], [0, 1, 4]]))  # second face degenerate, vertex 3 unused
     np.testing.assert_allclose(n[:3], [[0, 0, 1]] * 3)
     assert n[3].tolist() == [0, 0, 0] and n[4].tolist() == [0, 0, 0]
+
+
+@pytest.mark.parametrize("case", ["sphere", "grid", "flipped", "nonmanifold", "empty"])
+def test_interior_edges_match_edge_topology(case):
+    from meshstudy.geometry.topology import interior_edges
+
+    _, f = sphere(2) if case == "sphere" else flat_grid(3)
+    f = f.copy()
+    if case == "flipped":
+        f[0] = f[0, ::-1]
+    if case == "nonmanifold":
+        f = np.vstack([f, f[2:4], [[0, 1, 15]]])
+    if case == "empty":
+        f = np.zeros((0, 3), dtype=np.int64)
+    full, lean = edge_topology(f), interior_edges(f)
+    np.testing.assert_array_equal(lean.vertices.reshape(-1, 2), full.edges[full.interior])
+    np.testing.assert_array_equal(lean.faces.reshape(-1, 2), full.interior_faces)
+    np.testing.assert_array_equal(lean.inconsistent, full.inconsistent)
+    assert lean.n_nonmanifold == full.n_nonmanifold_edges
+    if case == "nonmanifold":
+        assert lean.n_nonmanifold > 0

@@ -80,7 +80,7 @@ def test_known_case(name):
 def test_registry_entry_is_complete(name):
     info = get(name)
     assert info.name == name and info.version and info.description and info.reference
-    assert info.element in ("face", "edge", "vertex", "sample")
+    assert info.element in ("face", "edge", "vertex")
     assert info.conforming == (name in conforming_metrics())
 
 
@@ -103,8 +103,7 @@ def test_inputs_are_not_mutated(name):
     copies = v.copy(), f.copy(), w.copy()
     ref = Reference(v, f, samples=500)
     ref.compute(w, [name])
-    if get(name).element != "sample":
-        ref.per_element(w, name)
+    ref.per_element(w, name)
     for a, b in zip((v, f, w), copies, strict=True):
         np.testing.assert_array_equal(a, b)
 
@@ -138,7 +137,7 @@ def test_degenerate_faces_are_counted_not_crashing(name):
     assert np.isfinite(ev.values[name])
 
 
-@pytest.mark.parametrize("name", [n for n in ALL if get(n).element != "sample"])
+@pytest.mark.parametrize("name", ALL)
 def test_per_element_form_has_the_promised_shape(name):
     v, f, w = _noisy_box()
     ref = Reference(v, f)
@@ -186,8 +185,6 @@ def test_per_face_refuses_a_metric_that_is_not_per_face():
     v, f, w = _noisy_box()
     with pytest.raises(MetricInputError, match="per vertex"):
         Reference(v, f).per_face(w, "rms")
-    with pytest.raises(MetricInputError, match="no per-element form"):
-        Reference(v, f).per_element(w, "hausdorff")
 
 
 def test_many_variants_reuse_one_reference_and_match_compute():

@@ -86,3 +86,17 @@ def test_bad_sampling_parameters_are_refused(samples, seed):
     v, f = sphere(0)
     with pytest.raises(MetricInputError, match=r"samples|seed"):
         surface_compute(v, f, v, f, samples=samples, seed=seed)
+
+
+def test_per_vertex_map_of_the_surface_distances():
+    from meshstudy.metrics import Reference
+
+    v, f = flat_grid(4)
+    w = v.copy()
+    w[12, 2] = 0.2  # the middle vertex rises: its distance to the flat reference is 0.2
+    w[0] += [0.1, 0.0, 0.0]  # a corner slides within the plane: distance 0
+    per = Reference(v, f).per_element(w, "hausdorff")
+    assert per.shape == (25,)
+    assert per[12] == pytest.approx(0.2 / np.sqrt(2), rel=1e-12)
+    assert per[0] == pytest.approx(0.0, abs=1e-15)
+    np.testing.assert_array_equal(per, Reference(v, f).per_element(w, "surface_rms"))

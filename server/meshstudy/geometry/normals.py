@@ -37,37 +37,53 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Angle-weighted unit vertex normals ``(n, 3)`` (as trimesh's ``vertex_normals``).
 
     Each valid face adds its unit normal times its interior angle at the corner. A vertex that no valid face
-    touches gets a zero vector, which callers treat as "no normal". The corner angles are
-    ``atan2(|e x e'|, e . e')``; ``|e x e'|`` is twice the face area at every corner, so one cross product
-    per face serves all three.
+    touches gets a zero vector, which callers treat as "no normal".
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
-    n = len(v)
     vt = np.ascontiguousarray(v.T)
     p0, p1, p2 = (np.take(vt, f[:, c], axis=1) for c in range(3))
-    e01, e02, e12 = p1 - p0, p2 - p0, p2 - p1
+    e01, e02 = p1 - p0, p2 - p0
     cross = np.empty_like(e01)
     cross[0] = e01[1] * e02[2] - e01[2] * e02[1]
     cross[1] = e01[2] * e02[0] - e01[0] * e02[2]
     cross[2] = e01[0] * e02[1] - e01[1] * e02[0]
     norm = np.sqrt(np.einsum("ij,ij->j", cross, cross))
     valid = norm > degenerate_tolerance(v)
+    return np.ascontiguousarray(angle_weighted_normals(f, len(v), e01, e02, cross, norm, valid).T)
+
+
+def angle_weighted_normals(
+    faces: np.ndarray,
+    n_vertices: int,
+    e01: np.ndarray,
+    e02: np.ndarray,
+    cross: np.ndarray,
+    norm: np.ndarray,
+    valid: np.ndarray,
+) -> np.ndarray:
+    """The work of :func:`vertex_normals` from per-face quantities already at hand; returns (3, n) rows.
+
+    ``e01``, ``e02``: (3, m) edges X1-X0 and X2-X0; ``cross``: (3, m) their cross product; ``norm``: (m,)
+    its length; ``valid``: (m,) non-degenerate faces. The corner angles are ``atan2(|e x e'|, e . e')``, and
+    ``|e x e'|`` is twice the face area at every corner, so the one cross product serves all three.
+    """
+    e12 = e02 - e01
     inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=valid)
     unit = cross * inv
     dots = (np.einsum("ij,ij->j", e01, e02), -np.einsum("ij,ij->j", e01, e12), np.einsum("ij,ij->j", e02, e12))
-    out = np.zeros((3, n))
+    out = np.zeros((3, n_vertices))
     for c in range(3):
         angle = np.arctan2(norm, dots[c])
         angle[~valid] = 0.0
-        idx = f[:, c]
+        idx = faces[:, c]
         for d in range(3):
-            out[d] += np.bincount(idx, weights=unit[d] * angle, minlength=n)
+            out[d] += np.bincount(idx, weights=unit[d] * angle, minlength=n_vertices)
     length = np.sqrt(np.einsum("ij,ij->j", out, out))
     ok = length > 0
     out[:, ok] /= length[ok]
     out[:, ~ok] = 0.0
-    return np.ascontiguousarray(out.T)
+    return out
 
 
 def _accumulate(out: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:

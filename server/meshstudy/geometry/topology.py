@@ -74,6 +74,57 @@ def edge_topology(faces: np.ndarray) -> EdgeTopology:
     return EdgeTopology(edges, face_edges, counts, interior, interior_faces, inconsistent)
 
 
+@dataclass(frozen=True)
+class InteriorEdges:
+    """The edges shared by exactly two faces, without the rest of :class:`EdgeTopology` (for large meshes).
+
+    - ``vertices``: (k, 2) sorted vertex pairs, in the order of ``EdgeTopology.edges[interior]``;
+    - ``faces``: (k, 2) the two faces, the lower index first;
+    - ``inconsistent``: (k,) True where both faces traverse the edge in the same direction;
+    - ``n_nonmanifold``: the number of edges with more than two faces.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    inconsistent: np.ndarray
+    n_nonmanifold: int
+
+
+def interior_edges(faces: np.ndarray) -> InteriorEdges:
+    """:class:`InteriorEdges` of ``faces`` (m, 3): the same as :func:`edge_topology`'s interior part, in a
+    third of its memory (no per-half-edge inverse, no list of all edges)."""
+    f = np.asarray(faces, dtype=np.int64)
+    if len(f) == 0:
+        empty = np.zeros((0, 2), dtype=np.int64)
+        return InteriorEdges(empty, empty, np.zeros(0, dtype=bool), 0)
+    n = int(f.max()) + 1
+    tail = f.reshape(-1)
+    head = f[:, [1, 2, 0]].reshape(-1)
+    key = np.minimum(tail, head)
+    key *= n
+    key += np.maximum(tail, head)
+    del head
+    order = np.argsort(key)
+    sorted_key = key[order]
+    eq = sorted_key[1:] == sorted_key[:-1]  # position i and i + 1 are the same edge
+    del sorted_key
+    prev = np.concatenate([[False], eq[:-1]])
+    nxt = np.concatenate([eq[1:], [False]])
+    starts = np.flatnonzero(eq & ~prev & ~nxt)  # groups of exactly two half-edges
+    n_nonmanifold = int(np.count_nonzero(eq & nxt & ~prev))  # runs of three or more
+    del eq, prev, nxt
+    h1, h2 = order[starts], order[starts + 1]
+    del order
+    first, second = np.minimum(h1, h2), np.maximum(h1, h2)
+    k = key[first]
+    return InteriorEdges(
+        vertices=np.column_stack([k // n, k % n]),
+        faces=np.column_stack([first // 3, second // 3]),
+        inconsistent=tail[first] == tail[second],
+        n_nonmanifold=n_nonmanifold,
+    )
+
+
 def vertex_adjacency(faces: np.ndarray, n_vertices: int) -> sp.csr_matrix:
     """Symmetric 0/1 vertex adjacency matrix (n, n) of the mesh edges, as CSR."""
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])

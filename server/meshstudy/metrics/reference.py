@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from meshstudy.geometry.mesh import as_faces, as_vertices
 from meshstudy.geometry.normals import angle_weighted_normals, degenerate_tolerance
-from meshstudy.geometry.topology import edge_topology, referenced_vertices
+from meshstudy.geometry.topology import interior_edges, referenced_vertices
 from meshstudy.metrics import baselines, displacement, strain, surface
 from meshstudy.metrics.registry import MetricInputError, get, resolve
 
@@ -135,14 +135,14 @@ class Reference:
         normals = baselines.unit_columns(cross, cross_norm, self.valid)
         del cross, cross_norm
 
-        topo = edge_topology(f)
-        self.n_inconsistent = topo.n_inconsistent
-        self.n_nonmanifold = topo.n_nonmanifold_edges
-        self.n_interior_edges = len(topo.interior)
-        self.interior_edges = topo.edges[topo.interior].astype(index)
+        topo = interior_edges(f)
+        self.n_inconsistent = int(topo.inconsistent.sum())
+        self.n_nonmanifold = topo.n_nonmanifold
+        self.n_interior_edges = len(topo.faces)
+        self.interior_edges = topo.vertices.astype(index)
         """(k, 2) vertex pairs of the interior edges (two faces each): the elements of ``fnvang``'s per-edge
         form."""
-        pairs = topo.interior_faces
+        pairs = topo.faces
         del topo
         both_valid = self.valid[pairs[:, 0]] & self.valid[pairs[:, 1]]
         self._edge_a = np.ascontiguousarray(pairs[both_valid, 0], dtype=index)
@@ -203,14 +203,11 @@ class Reference:
           area-weighted mean is the metric; ``ftar``: ``|S'_i - S_i| / S_i``): (m,), NaN on degenerate
           reference faces;
         - ``fnvang``: ``|phi'_e - phi_e|`` in radians over :attr:`interior_edges` (k,), NaN where left out;
-        - ``rms`` / ``max_disp``: ``|Y_k - X_k| / diagonal`` (n,), NaN for unreferenced vertices.
+        - ``rms`` / ``max_disp``: ``|Y_k - X_k| / diagonal`` (n,), NaN for unreferenced vertices;
+        - ``hausdorff`` / ``surface_rms``: the exact distance of each distorted vertex to the reference
+          surface / diagonal (n,) (what Metro colours vertices by), NaN for unreferenced vertices.
         """
-        info = get(name)
-        if info.element == "sample":
-            raise MetricInputError(
-                f"metric '{name}' is sampled and has no per-element form; use one of the face, edge or "
-                "vertex metrics"
-            )
+        get(name)
         return _Variant(self, self._check_distorted(dist_vertices), (name,)).per_element(name)
 
     def per_face(self, dist_vertices: npt.ArrayLike, name: str = "ase") -> np.ndarray:
@@ -383,4 +380,10 @@ class _Variant:
         if name in ("rms", "max_disp"):
             assert self.lengths is not None
             return displacement.per_vertex(self.lengths, r.referenced, r.diagonal)
+        if name in ("hausdorff", "surface_rms"):
+            out = np.full(r.n_vertices, np.nan)
+            if r.diagonal > 0:
+                used = r.referenced
+                out[used] = surface.point_surface_distance(self.dist[used], r.vertices, r.faces) / r.diagonal
+            return out
         raise AssertionError(f"metric {name} has no per-element form")  # pragma: no cover

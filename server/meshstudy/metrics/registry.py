@@ -12,7 +12,7 @@ from typing import Literal
 
 from meshstudy.errors import MeshstudyError, UnknownNameError
 
-ElementKind = Literal["face", "edge", "vertex", "sample"]
+ElementKind = Literal["face", "edge", "vertex"]
 
 
 class MetricInputError(MeshstudyError, ValueError):
@@ -26,7 +26,8 @@ class MetricInfo:
     - ``conforming``: True when it needs vertex i <-> vertex i and the same faces (computed by default);
       False for the sampled surface distances, which also work between meshes of different connectivity.
     - ``element``: the kind of its per-element form (``face`` (m,), ``edge`` (k,) over interior edges,
-      ``vertex`` (n,), ``sample`` for the sampled ones, which have no fixed per-element form).
+      ``vertex`` (n,)); the sampled distances map each distorted vertex to its distance from the reference
+      surface.
     - ``family``: the module that implements it.
     """
 
@@ -89,13 +90,13 @@ _METRICS: tuple[MetricInfo, ...] = (
         "standard",
     ),
     MetricInfo(
-        "hausdorff", "1.0", False, "sample", "surface",
+        "hausdorff", "1.0", False, "vertex", "surface",
         "symmetric Hausdorff distance between the surfaces by area-uniform seeded sampling and exact "
         "point-to-triangle distances / reference bounding-box diagonal",
         _METRO,
     ),
     MetricInfo(
-        "surface_rms", "1.0", False, "sample", "surface",
+        "surface_rms", "1.0", False, "vertex", "surface",
         "symmetric RMS surface distance (both directions' samples pooled) by seeded sampling / reference "
         "bounding-box diagonal",
         _METRO,
