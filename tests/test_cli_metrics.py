@@ -118,6 +118,16 @@ def test_per_face_csv(files, tmp_path):
     assert len(rows) == 1 + len(files["f"])
 
 
+def test_align_option(files, tmp_path):
+    v, f = files["v"], files["f"]
+    rot = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    save_mesh(Mesh(v @ rot.T + 2.0, f), tmp_path / "moved.off")
+    plain = json.loads(run(str(files["dir"] / "ref.off"), str(tmp_path / "moved.off"), "--json", "-m", "rms").stdout)
+    r = run(str(files["dir"] / "ref.off"), str(tmp_path / "moved.off"), "--json", "-m", "rms", "--align")
+    assert r.returncode == 0, r.stderr
+    assert plain["rms"] > 0.5 and json.loads(r.stdout)["rms"] < 1e-12
+
+
 def test_material_parameters(files):
     d = files["dir"]
     r = run(str(d / "ref.off"), str(d / "noisy.off"), "--json", "-m", "ase", "--nu", "0.3", "--E", "2")

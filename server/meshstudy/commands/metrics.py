@@ -44,6 +44,8 @@ def register(subparsers: Any) -> None:
     p.add_argument("--samples", type=int, default=100_000, metavar="N",
                    help="points sampled per surface for hausdorff / surface_rms (default 100000)")
     p.add_argument("--seed", type=int, default=0, help="seed of the surface sampling (default 0)")
+    p.add_argument("--align", action="store_true",
+                   help="rigidly pre-align each DIST onto REF (Kabsch) first; off by default (same frame)")
     p.add_argument("--per-face", type=Path, metavar="OUT.csv",
                    help="also write the per-face maps of the face metrics (one DIST only)")
     p.set_defaults(func=run)
@@ -67,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     ref_mesh = load_mesh(args.ref)
     needs_conforming = any(i.conforming for i in infos)
     reference = Reference(ref_mesh.vertices, ref_mesh.faces, E=args.young, nu=args.nu, samples=args.samples,
-                          seed=args.seed)
+                          seed=args.seed, align=args.align)
     results: list[dict[str, float]] = []
     for path in args.dist:
         dist_mesh = load_mesh(path)

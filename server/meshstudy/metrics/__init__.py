@@ -39,13 +39,15 @@ def compute(
     *,
     E: float = 1.0,
     nu: float = 0.0,
+    align: bool = False,
 ) -> dict[str, float]:
     """Metric values of one conforming pair: name -> float (NaN when undefined).
 
     ``ref_vertices``, ``dist_vertices``: (n, 3); ``faces``: (m, 3) shared; ``metrics``: names or None for
-    every conforming metric. For many variants of one model build a :class:`Reference` once instead.
+    every conforming metric; ``E``, ``nu``: the strain energy's material; ``align``: rigid pre-alignment
+    (off by default). For many variants of one model build a :class:`Reference` once instead.
     """
-    return Reference(ref_vertices, faces, E=E, nu=nu).compute(dist_vertices, metrics)
+    return Reference(ref_vertices, faces, E=E, nu=nu, align=align).compute(dist_vertices, metrics)
 
 
 def surface_compute(

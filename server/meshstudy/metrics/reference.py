@@ -23,6 +23,7 @@ from meshstudy.geometry.mesh import as_faces, as_vertices
 from meshstudy.geometry.normals import angle_weighted_normals, degenerate_tolerance
 from meshstudy.geometry.topology import interior_edges, referenced_vertices
 from meshstudy.metrics import baselines, displacement, strain, surface
+from meshstudy.metrics.alignment import rigid_align
 from meshstudy.metrics.registry import MetricInputError, get, resolve
 
 _ASE = ("ase", "ase_projected", "ase_weighted", "ase_projected_weighted")
@@ -79,6 +80,8 @@ class Reference:
     - ``E``, ``nu``: Young's modulus (> 0) and Poisson's ratio (0 <= nu < 0.5) of the strain energy; the
       paper's defaults E = 1, nu = 0.
     - ``samples``, ``seed``: sample count per surface and seed of the sampled ``hausdorff`` / ``surface_rms``.
+    - ``align``: rigidly pre-align each distorted mesh onto the reference (Kabsch) before scoring; off by
+      default, since both meshes are expected in the same frame (see :mod:`meshstudy.metrics.alignment`).
 
     >>> import numpy as np
     >>> v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]); f = np.array([[0, 1, 2]])
@@ -95,6 +98,7 @@ class Reference:
         nu: float = 0.0,
         samples: int = 100_000,
         seed: int = 0,
+        align: bool = False,
     ) -> None:
         try:
             v = as_vertices(ref_vertices, "reference vertices").copy()
@@ -105,6 +109,7 @@ class Reference:
             raise MetricInputError("faces: the mesh has no faces; metrics need at least one triangle")
         self.E, self.nu = strain.check_material(E, nu)
         self.samples, self.seed = surface.check_sampling(samples, seed)
+        self.align = bool(align)
         v.flags.writeable = False
         f.flags.writeable = False
         self.vertices = v
@@ -228,7 +233,7 @@ class Reference:
                 f"distorted vertices have shape {d.shape} but the reference has {self.vertices.shape}: a "
                 "conforming pair has the same vertices in the same order"
             )
-        return d
+        return rigid_align(self.vertices, d, self.referenced) if self.align else d
 
 
 def _edge_angles(normals: np.ndarray, face_a: np.ndarray, face_b: np.ndarray) -> np.ndarray:
