@@ -42,3 +42,28 @@ export function checkWindowSize(size, min) {
       + 'page out (Ctrl and minus), or use a larger screen. The study continues as soon as the window is large enough.',
   };
 }
+
+/** @type {boolean|null} */
+let softwareCache = null;
+
+/**
+ * Whether WebGL runs on the CPU (SwiftShader, llvmpipe, Microsoft Basic Render): a browser with hardware
+ * acceleration off, or a test machine. The viewer then skips antialiasing and high-DPI rendering.
+ * @returns {boolean}
+ */
+export function isSoftwareRenderer() {
+  if (softwareCache !== null) return softwareCache;
+  softwareCache = false;
+  try {
+    const gl = document.createElement('canvas').getContext('webgl2');
+    if (gl) {
+      const info = gl.getExtension('WEBGL_debug_renderer_info');
+      const name = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+      softwareCache = /swiftshader|llvmpipe|softpipe|software|basic render/i.test(name);
+      gl.getExtension('WEBGL_lose_context')?.loseContext();
+    }
+  } catch {
+    /* keep false */
+  }
+  return softwareCache;
+}

@@ -13,6 +13,7 @@ import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import { framingFov } from './rendering.js';
+import { isSoftwareRenderer } from './capabilities.js';
 
 /** Gap between the two views, css px. */
 const GAP_PX = 8;
@@ -35,8 +36,9 @@ export class PairViewer {
    * @param {HTMLElement} container the viewer fills it (its size decides the canvas size)
    * @param {import('./rendering.js').RenderSettings} settings
    * @param {ViewerHooks} [hooks]
-   * @param {{fetchBuffer?: (url: string) => Promise<ArrayBuffer>}} [options] where GLB bytes come from
-   *   (default: fetch; the flow passes a prefetching cache)
+   * @param {{fetchBuffer?: (url: string) => Promise<ArrayBuffer>, antialias?: boolean}} [options] where GLB
+   *   bytes come from (default: fetch; the flow passes a prefetching cache); antialias (default: on, except
+   *   on a software renderer such as SwiftShader, where 4x MSAA multiplies the cost of every frame)
    */
   constructor(container, settings, hooks = {}, options = {}) {
     this.fetchBuffer = options.fetchBuffer ?? (async (/** @type {string} */ url) => {
@@ -47,8 +49,10 @@ export class PairViewer {
     this.container = container;
     this.settings = settings;
     this.hooks = hooks;
-    this.renderer = new THREE.WebGLRenderer({ antialias: true, powerPreference: 'high-performance' });
-    this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    const software = isSoftwareRenderer();
+    this.software = software;
+    this.renderer = new THREE.WebGLRenderer({ antialias: options.antialias ?? !software, powerPreference: 'high-performance' });
+    this.renderer.setPixelRatio(software ? 1 : Math.min(window.devicePixelRatio || 1, 2));
     this.renderer.autoClear = false;
     const canvas = this.renderer.domElement;
     canvas.tabIndex = 0;
