@@ -13,6 +13,7 @@ from __future__ import annotations
 import pytest
 
 from meshstudy.distortions import get
+from meshstudy.distortions._mesh_ops import mean_edge_length
 from meshstudy.geometry import load_mesh
 from meshstudy.metrics import Reference
 from tests.conftest import shared_file
@@ -29,11 +30,19 @@ def test_table5_laplacian_grows_and_exceeds_gaussian(model: str) -> None:
     ref = Reference(v, f)
     laplacian = get("laplacian")
     gaussian = get("bilateral")
-    lap = [ref.compute(laplacian.apply(v, f, {"lambda": 0.6, "iterations": k}), ["ase"])["ase"] for k in COUNTS]
-    gau = [
-        ref.compute(gaussian.apply(v, f, {"sigma_f": 0.7, "sigma_g": 0.3, "iterations": k}), ["ase"])["ase"]
-        for k in COUNTS
-    ]
+    # k = 1, 3, 10 filterings, each count continuing from the previous one (10 passes, not 14): Laplacian
+    # iterations are synchronous repeats, and the bilateral filter re-applied to its own output keeps the
+    # sigmas measured on the original (0.7 and 0.3 of its mean edge length), as iterations=k does.
+    e = mean_edge_length(v, f)
+    lap, gau = [], []
+    x_lap, x_gau, done = v, v, 0
+    for k in COUNTS:
+        x_lap = laplacian.apply(x_lap, f, {"lambda": 0.6, "iterations": k - done})
+        sigmas = {"sigma_f": 0.7 * e, "sigma_g": 0.3 * e, "units": "model"}
+        x_gau = gaussian.apply(x_gau, f, {**sigmas, "iterations": k - done})
+        done = k
+        lap.append(ref.compute(x_lap, ["ase"])["ase"])
+        gau.append(ref.compute(x_gau, ["ase"])["ase"])
     print(f"{model}: ASE x 1e5 Laplacian {[round(x * 1e5) for x in lap]}, Gaussian {[round(x * 1e5) for x in gau]}")
     assert lap[0] < lap[1] < lap[2]
     assert all(a > b for a, b in zip(lap, gau, strict=True))
