@@ -170,3 +170,28 @@ def test_master_files_read_back_bit_for_bit() -> None:
     back = parse_mesh(off_bytes(Mesh(v, f)), "off")
     assert np.array_equal(back.vertices, v) and np.array_equal(back.faces, f)
     assert np.signbit(back.vertices[0, 0])
+
+
+def test_pool_in_a_threaded_process_gives_the_same_result(tmp_path: Path) -> None:
+    """A web server has threads: the pool then starts workers with forkserver, not fork; same files."""
+    import threading
+
+    from meshstudy.studies.generate import _pool_context
+
+    cfg = tmp_path / "small.yaml"
+    cfg.write_text(
+        "id: small\ntitle: Small\nmodels:\n  - id: b\n    shape: bracket\n    variants:\n"
+        "      - {id: n1, distortion: noise, seed: 1}\n      - {id: n2, distortion: noise, seed: 2, region: rough}\n"
+    )
+    serial = generate_study(cfg, out_dir=tmp_path / "serial", workers=1, progress=False)
+    assert _pool_context().get_start_method() == "fork"
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert _pool_context().get_start_method() in ("forkserver", "spawn")
+        pooled = generate_study(cfg, out_dir=tmp_path / "pooled", workers=2, progress=False)
+    finally:
+        stop.set()
+        thread.join()
+    assert pooled == serial

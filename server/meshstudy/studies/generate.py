@@ -20,8 +20,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
+import multiprocessing.context
 import os
 import sys
+import threading
 from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -387,8 +390,11 @@ def _worker_count(workers: int | None, todo: list[_Job]) -> int:
 def _execute(todo: list[_Job], n_workers: int, progress: bool, total: int, done: int) -> Iterator[StimulusRecord]:
     from tqdm import tqdm
 
+    class _Bar(tqdm):
+        monitor_interval = 0  # no monitor thread: it would outlive the run and make later pools avoid fork
+
     show = progress and sys.stderr.isatty()
-    with tqdm(total=total, initial=done, desc="stimuli", unit="stim", file=sys.stderr, disable=not show) as bar:
+    with _Bar(total=total, initial=done, desc="stimuli", unit="stim", file=sys.stderr, disable=not show) as bar:
         if n_workers <= 1:
             for job in todo:
                 yield _run_job(job)
@@ -396,11 +402,21 @@ def _execute(todo: list[_Job], n_workers: int, progress: bool, total: int, done:
             _REFERENCES.clear()
             return
         # Jobs of one model go to the pool together, so each worker builds a model's metric reference once.
-        with ProcessPoolExecutor(max_workers=n_workers) as pool:
+        with ProcessPoolExecutor(max_workers=n_workers, mp_context=_pool_context()) as pool:
             for record in pool.map(_run_job, todo, chunksize=1):
                 yield record
                 bar.update(1)
     _REFERENCES.clear()  # do not keep a model's metric reference alive after the run
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """``fork`` (fast: workers inherit the loaded modules) from a single-threaded process such as the CLI;
+    ``forkserver`` when other threads run (a web server), where forking could copy a lock held by another
+    thread and hang the worker."""
+    methods = multiprocessing.get_all_start_methods()
+    if threading.active_count() == 1 and "fork" in methods:
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
 
 
 _REFERENCES: dict[str, Any] = {}  # per process: ref_key -> meshstudy.metrics Reference
