@@ -80,30 +80,30 @@ def _ball_mean(
 
     ``weigh(p, q)`` gets the points ``p`` (j, 3) and centroid indices ``q`` (j,) of j (point, centroid) pairs
     and returns their weights (j,) and targets (j, 3). Points without a pair (or zero total weight) keep
-    their position. Work is done in chunks of at most ``CHUNK_PAIRS`` pairs, so memory stays bounded.
+    their position. Work is done in chunks of about ``CHUNK_PAIRS`` pairs, so memory stays bounded.
     """
-    counts = np.asarray(tree.query_ball_point(points, radius, return_length=True), dtype=np.int64)
-    total = int(counts.sum())
+    # Pairs per point, estimated on about 1000 evenly spaced points (counting them all costs as much as
+    # finding them): it sets the chunk size and guards against a sigma far larger than the mesh.
+    sample = points[:: max(1, len(points) // 1000)]
+    per_point = max(1.0, float(np.mean(tree.query_ball_point(sample, radius, return_length=True))))
+    total = int(per_point * len(points))
     if total > MAX_PAIRS:
         raise DistortionParameterError(
-            f"bilateral: sigma_f is too large for this mesh ({total:,} vertex-triangle pairs within 2 sigma_f, "
+            f"bilateral: sigma_f is too large for this mesh (about {total:,} vertex-triangle pairs within 2 sigma_f, "
             f"limit {MAX_PAIRS:,}); use a smaller sigma_f or units='mean_edge'"
         )
     out = points.copy()
-    cum = np.cumsum(counts)
-    start = 0
-    while start < len(points):
-        base = cum[start - 1] if start else 0
-        stop = max(start + 1, int(np.searchsorted(cum, base + CHUNK_PAIRS, side="right")))
-        chunk = points[start:stop]
+    size = max(1, int(CHUNK_PAIRS / per_point))
+    for start in range(0, len(points), size):
+        chunk = points[start : start + size]
         found = cKDTree(chunk).sparse_distance_matrix(tree, radius, output_type="ndarray")
         rows, cols = found["i"].astype(np.int64), found["j"].astype(np.int64)
         w, target = weigh(chunk[rows], cols)
         k = np.bincount(rows, weights=w, minlength=len(chunk))
         acc = np.column_stack([np.bincount(rows, weights=w * target[:, d], minlength=len(chunk)) for d in range(3)])
         ok = k > 0
-        out[start:stop][ok] = acc[ok] / k[ok, None]
-        start = stop
+        block = out[start : start + size]
+        block[ok] = acc[ok] / k[ok, None]
     return out
 
 
