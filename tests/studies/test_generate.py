@@ -195,3 +195,11 @@ def test_pool_in_a_threaded_process_gives_the_same_result(tmp_path: Path) -> Non
         stop.set()
         thread.join()
     assert pooled == serial
+
+
+def test_csv_cells_a_spreadsheet_would_run_are_neutralised(demo: tuple[Manifest, Path]) -> None:
+    manifest, _ = demo
+    first = manifest.stimuli[0].model_copy(update={"label": "=HYPERLINK(\"http://x\")"})
+    text = manifest.model_copy(update={"stimuli": [first]}).to_csv()
+    row = next(csv.DictReader(text.splitlines()))
+    assert row["label"] == "'=HYPERLINK(\"http://x\")"

@@ -493,11 +493,3 @@ def _score(job: _Job, vertices: np.ndarray) -> dict[str, MetricValue]:
         name: {"version": info[name].version, "value": float(v) if np.isfinite(v) else None}
         for name, v in values.items()
     }
-
-
-def iter_stimulus_files(manifest: Manifest, out_dir: str | os.PathLike[str]) -> Iterator[tuple[str, Path, Path]]:
-    """(stimulus id, master path, GLB path) of every stimulus, as absolute paths under ``out_dir``."""
-    out = Path(out_dir)
-    for s in manifest.stimuli:
-        yield s.id, out / s.master_path, out / s.glb_path
-
