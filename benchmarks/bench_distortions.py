@@ -61,22 +61,24 @@ def main() -> int:
     print(f"{args.mesh.name}: {mesh.n_vertices} vertices, {mesh.n_faces} faces; median of {args.repeats} runs")
     base = median_time(lambda: vertex_normals(v, f), args.repeats)
     print(f"baseline vertex_normals: {base * 1000:.1f} ms\n")
-    print(f"{'case':52s} {'median':>10s} {'x baseline':>11s}  target < {TARGET_SECONDS:.0f} s")
+    print(f"{'case':64s} {'median':>10s} {'x baseline':>11s}  target < {TARGET_SECONDS:.0f} s")
     slow = []
 
     def row(label: str, seconds: float, check: bool = True) -> None:
         verdict = ("ok" if seconds < TARGET_SECONDS else "SLOW") if check else ""
         if check and seconds >= TARGET_SECONDS:
             slow.append(label)
-        print(f"{label:52s} {seconds * 1000:8.1f} ms {seconds / base:10.1f}x  {verdict}")
+        print(f"{label:64s} {seconds * 1000:8.1f} ms {seconds / base:10.1f}x  {verdict}")
 
     for name, d in all_distortions().items():
         for params in [{}, *EXTRA_CASES.get(name, [])]:
             label = f"{name} {params or '(defaults)'}"
             row(label, median_time(lambda d=d, params=params: d.apply(v, f, params, seed=1), args.repeats))
-    # not a paper setting: one pass with sigma_f * sqrt(10) reaches about 10x the triangles
-    wide = {"repeat": "widen", "iterations": 10}
-    row(f"bilateral {wide} (informative)", median_time(lambda: get("bilateral").apply(v, f, wide), args.repeats), False)
+    # informative, outside the per-distortion target: the paper's "10 times" is 10 passes, and the other
+    # reading of it, one pass with sigma_f * sqrt(10), reaches about 10x the triangles per vertex
+    for extra in ({"iterations": 10}, {"repeat": "widen", "iterations": 10}):
+        seconds = median_time(lambda p=extra: get("bilateral").apply(v, f, p), args.repeats)
+        row(f"bilateral {extra} (informative)", seconds, False)
     print()
     marked_tsq = get("tsq").apply(v, f, {}, seed=1)
     marked_cho = get("cho").apply(v, f, {}, seed=1)
