@@ -6,7 +6,10 @@ For each config, in one run:
 - ``ensure_generated, up to date``: the same call on a folder that is already complete (hashing the files);
 - baseline ``files only``: writing the float64 OFF master and the GLB of the model's original once per
   stimulus (what any generator must do at least), measured in the same run; the ratios are against it;
-- a breakdown of one serial pass: time spent per distortion kind, in file writing, and in the metrics.
+- a breakdown of one serial pass: time spent per distortion kind, in file writing, and in the metrics;
+- CPU seconds (this process and its finished workers) beside the wall time of the generate rows: on a shared,
+  loaded machine the wall-clock speed-up of the pool understates what it gives on idle CPUs, the CPU column
+  shows the pool's overhead (pickling, worker start, each worker building its model references).
 
 Usage: .venv/bin/python benchmarks/bench_generate.py [--repeats 3] [--quick] [--models-dir DIR]
 (the paper-2009 config reads horse_vhacd.off from ../shared/data/models or MESHSTUDY_MODELS_DIR).
@@ -16,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -35,10 +39,20 @@ SHARED_DATA = Path(os.environ.get("MESHSTUDY_SHARED_DATA", REPO.parent / "shared
 SHARED_MODELS = Path(os.environ.get("MESHSTUDY_MODELS_DIR", SHARED_DATA / "models"))
 
 
-def timed(fn: Callable[[], object]) -> float:
-    t0 = time.perf_counter()
+def _cpu() -> float:
+    me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+
+
+CPU: dict[str, list[float]] = defaultdict(list)  # label -> CPU seconds (this process + finished workers)
+
+
+def timed(fn: Callable[[], object], label: str = "") -> float:
+    c0, t0 = _cpu(), time.perf_counter()
     fn()
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    CPU[label].append(_cpu() - c0)
+    return wall
 
 
 def files_only(config_path: Path, models_dir: Path | None, out: Path) -> float:
@@ -89,9 +103,11 @@ def bench(name: str, models_dir: Path | None, repeats: int, tmp: Path) -> None:
         rows["files only (baseline)"].append(files_only(path, models_dir, tmp / f"{name}-base-{r}"))
         for w in sorted({1, cpus}):
             out = tmp / f"{name}-{w}-{r}"
-            rows[f"generate, {w} worker{'s' if w > 1 else ''}"].append(
+            label = f"generate, {w} worker{'s' if w > 1 else ''}"
+            rows[label].append(
                 timed(lambda out=out, w=w: gen.generate_study(
-                    cfg, base_dir=path.parent, out_dir=out, models_dir=models_dir, workers=w, progress=False))
+                    cfg, base_dir=path.parent, out_dir=out, models_dir=models_dir, workers=w, progress=False),
+                    f"{name}/{label}")
             )
         done = tmp / f"{name}-1-{r}"
         rows["ensure_generated, up to date"].append(
@@ -100,14 +116,17 @@ def bench(name: str, models_dir: Path | None, repeats: int, tmp: Path) -> None:
         )
     base = statistics.median(rows["files only (baseline)"])
     print(f"\n{name}: {n_stimuli} stimuli, {len(cfg.models)} models; median of {repeats} on {cpus} CPUs")
-    print(f"  {'step':40s} {'median s':>9s} {'x baseline':>11s} {'s/stimulus':>11s}")
+    print(f"  {'step':40s} {'median s':>9s} {'x baseline':>11s} {'s/stimulus':>11s} {'CPU s':>7s}")
     for label, values in rows.items():
         med = statistics.median(values)
-        print(f"  {label:40s} {med:9.2f} {med / base:11.1f} {med / n_stimuli:11.3f}")
+        cpu = CPU.get(f"{name}/{label}")
+        shown = f"{statistics.median(cpu):7.2f}" if cpu else f"{'':7s}"
+        print(f"  {label:40s} {med:9.2f} {med / base:11.1f} {med / n_stimuli:11.3f} {shown}")
     if cpus > 1:
         one = statistics.median(rows["generate, 1 worker"])
         many = statistics.median(rows[f"generate, {cpus} workers"])
-        print(f"  speed-up with {cpus} workers: {one / many:.2f}x")
+        print(f"  speed-up with {cpus} workers: {one / many:.2f}x (load average now {os.getloadavg()[0]:.1f}: "
+              "other work on the machine takes its share of the CPUs)")
     print("  one serial pass, by phase:")
     for label, seconds in sorted(breakdown(path, models_dir, tmp / f"{name}-parts").items(), key=lambda kv: -kv[1]):
         print(f"    {label:48s} {seconds:7.2f} s")
