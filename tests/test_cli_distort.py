@@ -78,6 +78,7 @@ def test_cho_round_trip_through_the_cli_json(ref: Path, tmp_path: Path) -> None:
         (["--kind", "noise", "--region", "lumpy"], "bad region 'lumpy'"),
         (["--kind", "laplacian", "--param", "lambda=2"], "lambda: Input should be less than or equal to 1"),
         (["--kind", "tsq", "--param", "message=a", "--param", "message_hex=61"], "not both"),
+        (["--kind", "noise", "--seed", "-1"], "seed must be a whole number >= 0"),
     ],
 )
 def test_user_mistakes_are_one_line_exit_2(ref: Path, tmp_path: Path, args: list[str], message: str) -> None:

@@ -153,3 +153,10 @@ def test_region_restricts(name: str, mesh: tuple[np.ndarray, np.ndarray]) -> Non
 def test_unknown_distortion_lists_the_known_ones() -> None:
     with pytest.raises(UnknownNameError, match="known distortions: bilateral, cho, laplacian"):
         get("blur")
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "7", True])
+def test_bad_seed_is_a_parameter_error(seed: object, mesh: tuple[np.ndarray, np.ndarray]) -> None:
+    v, f = mesh
+    with pytest.raises(DistortionParameterError, match="seed must be a whole number >= 0"):
+        get("noise").apply(v, f, {}, seed=seed)  # type: ignore[arg-type]

@@ -86,6 +86,10 @@ class Distortion:
         m = np.ones(len(v), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if m.shape != (len(v),):
             raise ValueError(f"region mask has shape {m.shape}, expected ({len(v)},)")
+        if isinstance(seed, bool) or not (seed is None or isinstance(seed, np.random.Generator | int)):
+            raise DistortionParameterError(f"seed must be a whole number >= 0 or a numpy Generator, got {seed!r}")
+        if isinstance(seed, int) and seed < 0:
+            raise DistortionParameterError(f"seed must be a whole number >= 0, got {seed}")
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         out = np.array(self.func(v, f, p, rng, m), dtype=np.float64)
         if out.shape != v.shape:
