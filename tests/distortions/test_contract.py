@@ -13,7 +13,7 @@ import pytest
 
 from meshstudy.distortions import all_distortions, get
 from meshstudy.distortions.regions import region_mask
-from meshstudy.distortions.registry import DistortionParameterError
+from meshstudy.distortions.registry import DistortionInputError, DistortionParameterError
 from meshstudy.errors import MeshstudyError, UnknownNameError
 from meshstudy.geometry import Mesh, check_conforming
 from tests.distortions.meshes import blob
@@ -160,3 +160,18 @@ def test_bad_seed_is_a_parameter_error(seed: object, mesh: tuple[np.ndarray, np.
     v, f = mesh
     with pytest.raises(DistortionParameterError, match="seed must be a whole number >= 0"):
         get("noise").apply(v, f, {}, seed=seed)  # type: ignore[arg-type]
+
+
+def test_bad_mesh_input_is_a_clear_error(mesh: tuple[np.ndarray, np.ndarray]) -> None:
+    v, f = mesh
+    noise = get("noise")
+    bad_v = v.copy()
+    bad_v[3, 1] = np.nan
+    with pytest.raises(DistortionInputError, match="non-finite coordinate"):
+        noise.apply(bad_v, f)
+    with pytest.raises(DistortionInputError, match=r"shape \(n, 3\)"):
+        noise.apply(v[:, :2], f)
+    with pytest.raises(DistortionInputError, match="refers to a vertex outside"):
+        noise.apply(v, f + len(v))
+    with pytest.raises(DistortionInputError, match="region mask has shape"):
+        noise.apply(v, f, mask=np.ones(3, dtype=bool))

@@ -19,12 +19,17 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from meshstudy.errors import MeshstudyError, UnknownNameError
+from meshstudy.geometry.mesh import as_faces, as_vertices
 
 DistortionFunc = Callable[[np.ndarray, np.ndarray, Any, np.random.Generator, np.ndarray], np.ndarray]
 
 
 class DistortionParameterError(MeshstudyError, ValueError):
     """Parameters that the distortion does not accept; the message lists what is allowed."""
+
+
+class DistortionInputError(MeshstudyError, ValueError):
+    """Vertices, faces or a mask that are not a valid triangle mesh (shape, non-finite value, bad index)."""
 
 
 @dataclass(frozen=True)
@@ -79,13 +84,18 @@ class Distortion:
     ) -> np.ndarray:
         """Apply the distortion and return new vertices (n, 3) float64; inputs are never modified."""
         p = self.validate_params(params)
-        v = np.array(vertices, dtype=np.float64, copy=True)
+        try:
+            v = np.array(as_vertices(vertices), dtype=np.float64, copy=True)
+            f = np.array(as_faces(faces, len(v)), dtype=np.int64, copy=True)
+        except ValueError as exc:
+            raise DistortionInputError(f"distortion '{self.name}': {exc}") from None
         v.flags.writeable = False
-        f = np.array(faces, dtype=np.int64, copy=True)
         f.flags.writeable = False
         m = np.ones(len(v), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         if m.shape != (len(v),):
-            raise ValueError(f"region mask has shape {m.shape}, expected ({len(v)},)")
+            raise DistortionInputError(
+                f"distortion '{self.name}': region mask has shape {m.shape}, expected ({len(v)},) (one flag a vertex)"
+            )
         if isinstance(seed, bool) or not (seed is None or isinstance(seed, np.random.Generator | int)):
             raise DistortionParameterError(f"seed must be a whole number >= 0 or a numpy Generator, got {seed!r}")
         if isinstance(seed, int) and seed < 0:
