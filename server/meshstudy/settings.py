@@ -40,7 +40,11 @@ class Settings(BaseSettings):
     web_dir: Path = Field(default_factory=_repo_web_dir, description="the static front end (web/)")
     auto_upgrade: bool | None = Field(default=None, description="upgrade the schema at start (default: SQLite only)")
     sqlite_busy_timeout_ms: int = Field(default=10_000, ge=0)
-    sqlite_synchronous: str = Field(default="FULL", pattern="^(OFF|NORMAL|FULL|EXTRA)$")
+    sqlite_synchronous: str = Field(
+        default="NORMAL", pattern="^(OFF|NORMAL|FULL|EXTRA)$",
+        description="NORMAL (WAL): a committed rating survives a crash or kill -9 of the server, not a power cut; "
+        "FULL also survives a power cut, at the cost of one fsync per rating",
+    )
     db_pool_size: int = Field(default=8, ge=1)
     threadpool_size: int = Field(default=8, ge=1, description="worker threads for the sync database routes")
     abandoned_after_minutes: float = Field(default=60.0, gt=0, description="an active session unseen this long")

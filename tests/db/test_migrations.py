@@ -46,7 +46,7 @@ def test_sqlite_pragmas_on_every_connection(tmp_path: Path) -> None:
             assert conn.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
             assert conn.exec_driver_sql("PRAGMA foreign_keys").scalar() == 1
             assert conn.exec_driver_sql("PRAGMA busy_timeout").scalar() == 1234
-            assert conn.exec_driver_sql("PRAGMA synchronous").scalar() == 2  # FULL
+            assert conn.exec_driver_sql("PRAGMA synchronous").scalar() == 1  # NORMAL (the default)
     finally:
         db.dispose()
     assert (tmp_path / "sub" / "x.sqlite").is_file()  # the folder was made

@@ -13,6 +13,7 @@ from meshstudy.api import admin, errors, pages, participant, stimuli
 from meshstudy.db.engine import Database
 from meshstudy.db.migrate import is_up_to_date, upgrade
 from meshstudy.errors import ConfigError
+from meshstudy.services import studies
 from meshstudy.settings import Settings
 
 
@@ -38,6 +39,8 @@ def open_database(settings: Settings) -> Database:
 def create_app(settings: Settings, *, db: Database | None = None) -> FastAPI:
     """The whole service for ``settings`` (a ready :class:`Database` may be passed, e.g. by tests)."""
     database = db if db is not None else open_database(settings)
+    for study in studies.list_studies(database, open_only=False):
+        studies.parsed_config(study)  # warm the config cache (and its imports) before the first participant
 
     @asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import hmac
-from typing import Annotated
+from collections.abc import Callable
+from typing import Annotated, Any, TypeVar
 
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from starlette.concurrency import run_in_threadpool
 
 from meshstudy.db.engine import Database
 from meshstudy.services.errors import UnauthorizedError
 from meshstudy.services.sessions import AuthSession, authenticate
 from meshstudy.settings import Settings
 
+T = TypeVar("T")
 _bearer = HTTPBearer(auto_error=False)
 Credentials = Annotated[HTTPAuthorizationCredentials | None, Depends(_bearer)]
 
@@ -31,9 +34,21 @@ DbDep = Annotated[Database, Depends(get_db)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 
 
-def participant(session_id: str, db: DbDep, credentials: Credentials) -> AuthSession:
-    """The session named in the path, if the Bearer token is its token; 404 otherwise."""
-    return authenticate(db, session_id, None if credentials is None else credentials.credentials)
+async def run_db(db: Database, func: Callable[..., T], *args: Any) -> T:
+    """Run a short database call of the rating hot path: inline on SQLite, in the thread pool on PostgreSQL.
+
+    SQLite takes one writer at a time, so threads add only hand-offs and GIL contention: inline, the rating
+    endpoint did about twice the throughput with a shorter tail (benchmarks/bench_load.py, 420 vs 900/s).
+    PostgreSQL commits wait on the server (its WAL flush), and those waits overlap only in threads.
+    """
+    if db.is_sqlite:
+        return func(*args)
+    return await run_in_threadpool(func, *args)
+
+
+async def participant(session_id: str, db: DbDep, credentials: Credentials) -> AuthSession:
+    """The session named in the path, if the Bearer token is its token; 404 otherwise (see :func:`run_db`)."""
+    return await run_db(db, authenticate, db, session_id, None if credentials is None else credentials.credentials)
 
 
 async def researcher(settings: SettingsDep, credentials: Credentials) -> None:

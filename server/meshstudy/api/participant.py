@@ -1,4 +1,7 @@
-"""Participant API (docs/http-api.md): study description, sessions, ratings, questionnaire."""
+"""Participant API (docs/http-api.md): study description, sessions, ratings, questionnaire.
+
+Handlers are thin: the services do the work; authentication (load-or-404) is the ``ParticipantDep``.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +9,7 @@ from typing import Any
 
 from fastapi import APIRouter, Response, status
 
-from meshstudy.api.deps import DbDep, ParticipantDep
+from meshstudy.api.deps import DbDep, ParticipantDep, run_db
 from meshstudy.api.schemas import (
     QuestionnaireIn,
     QuestionnaireOut,
@@ -46,10 +49,11 @@ def get_session(auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
             status_code=status.HTTP_201_CREATED,
             responses={200: {"model": RatingOut, "description": "the same rating again: nothing new stored"},
                        409: {"description": "the rating id was used with another payload, or the trial is rated"}})
-def put_rating(trial_id: int, body: RatingIn, auth: ParticipantDep, db: DbDep, response: Response) -> RatingOut:
-    result = ratings.submit_rating(db, auth, trial_id, ratings.RatingInput(
-        body.rating_id, body.score, body.response_time_ms,
-        None if body.interaction is None else body.interaction.model_dump(mode="json")))
+async def put_rating(trial_id: int, body: RatingIn, auth: ParticipantDep, db: DbDep, response: Response) -> RatingOut:
+    # async + run_db: inline on SQLite, thread pool on PostgreSQL (the hot path; every other route is a sync def)
+    rating = ratings.RatingInput(body.rating_id, body.score, body.response_time_ms,
+                                 None if body.interaction is None else body.interaction.model_dump(mode="json"))
+    result = await run_db(db, ratings.submit_rating, db, auth, trial_id, rating)
     if not result.created:
         response.status_code = status.HTTP_200_OK
     return RatingOut(rating_id=result.rating_id, trial_id=result.trial_id, score=result.score, stored=result.created)

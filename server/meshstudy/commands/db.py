@@ -1,4 +1,4 @@
-"""``meshstudy db upgrade [--db URL]``: bring a database's schema up to date (Alembic migrations)."""
+"""``meshstudy db upgrade [--db URL]`` (schema migrations) and ``meshstudy db load CONFIG ... [--db URL]``."""
 
 from __future__ import annotations
 
@@ -14,6 +14,13 @@ def register(subparsers: Any) -> None:
                         description="Apply every schema migration the database does not have yet.")
     up.add_argument("--db", metavar="URL", help="database URL (default: $MESHSTUDY_DATABASE_URL or the local SQLite)")
     up.set_defaults(func=run_upgrade)
+    load = sub.add_parser("load", help="load study configs into the database (generating missing stimuli)",
+                          description="Generate the missing stimuli of each study config and store the studies, "
+                          "without serving (for deployments where several replicas share one database).")
+    load.add_argument("configs", nargs="+", metavar="CONFIG", help="study configs (YAML)")
+    load.add_argument("--db", metavar="URL", help="database URL (default: $MESHSTUDY_DATABASE_URL or the local SQLite)")
+    load.add_argument("--no-progress", action="store_true", help="no progress bar")
+    load.set_defaults(func=run_load)
 
 
 def run_upgrade(args: argparse.Namespace) -> int:
@@ -34,4 +41,26 @@ def run_upgrade(args: argparse.Namespace) -> int:
     shown = make_url(settings.database_url).render_as_string(hide_password=True)
     change = "already up to date" if before == after else f"upgraded from {before or 'empty'}"
     print(f"meshstudy db: {shown} at revision {after} ({change})")
+    return 0
+
+
+def run_load(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from meshstudy.api.app import open_database
+    from meshstudy.services.studies import load_config_into
+    from meshstudy.settings import Settings
+    from meshstudy.studies.config import load_study_config
+
+    settings = Settings(**({"database_url": args.db} if args.db else {}))
+    loaded = [(Path(c), load_study_config(c)) for c in args.configs]
+    db = open_database(settings)
+    try:
+        for path, config in loaded:
+            out_dir = Path(settings.data_dir) / "stimuli" / config.id
+            load_config_into(db, config, base_dir=path.resolve().parent, out_dir=out_dir,
+                             progress=not args.no_progress)
+            print(f"meshstudy db: loaded study {config.id!r} from {path} (stimuli in {out_dir})")
+    finally:
+        db.dispose()
     return 0

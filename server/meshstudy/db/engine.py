@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event
+from sqlalchemy import Connection, Engine, create_engine, event
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -29,7 +29,7 @@ def _sqlite_file(url: str) -> Path | None:
     return Path(database)
 
 
-def make_engine(url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "FULL", pool_size: int = 8) -> Engine:
+def make_engine(url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "NORMAL", pool_size: int = 8) -> Engine:
     """A SQLAlchemy engine for ``url`` (``sqlite:///file`` or ``postgresql+psycopg://...``).
 
     For SQLite, the parent folder of the file is created, and every connection gets ``journal_mode=WAL``,
@@ -83,8 +83,8 @@ class Database:
         self.engine = engine
         self.is_sqlite = engine.dialect.name == "sqlite"
         self._read = sessionmaker(engine, expire_on_commit=False)
-        write_bind = engine.execution_options(sqlite_immediate=True) if self.is_sqlite else engine
-        self._write = sessionmaker(write_bind, expire_on_commit=False)
+        self._write_engine = engine.execution_options(sqlite_immediate=True) if self.is_sqlite else engine
+        self._write = sessionmaker(self._write_engine, expire_on_commit=False)
         self._write_lock: contextlib.AbstractContextManager[Any] = (
             threading.Lock() if self.is_sqlite else contextlib.nullcontext()
         )
@@ -104,6 +104,18 @@ class Database:
         """A write transaction: committed when the block ends normally, rolled back on an exception."""
         with self._write_lock, self._write.begin() as session:
             yield session
+
+    @contextlib.contextmanager
+    def read_conn(self) -> Iterator[Connection]:
+        """A Core connection for queries on the hot paths (cheaper than an ORM session)."""
+        with self.engine.connect() as conn:
+            yield conn
+
+    @contextlib.contextmanager
+    def write_conn(self) -> Iterator[Connection]:
+        """A Core write transaction (same locking as :meth:`write`), committed when the block ends normally."""
+        with self._write_lock, self._write_engine.begin() as conn:
+            yield conn
 
     def dispose(self) -> None:
         self.engine.dispose()

@@ -5,16 +5,16 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import or_, select, update
+from sqlalchemy import Connection, Table, bindparam, insert, or_, select, update
 from sqlalchemy.exc import IntegrityError
 
 from meshstudy.db.engine import Database
 from meshstudy.db.models import ParticipantSession, Rating, Trial
 from meshstudy.services._time import now
 from meshstudy.services.errors import ConflictError, InvalidInputError, NotFoundError
-from meshstudy.services.sessions import AuthSession, mark_complete_if_done
+from meshstudy.services.sessions import AuthSession
 from meshstudy.services.studies import config_by_sha
 
 
@@ -60,44 +60,48 @@ def submit_rating(db: Database, auth: AuthSession, trial_id: int, rating: Rating
         )
     digest = payload_sha256(trial_id, rating)
     try:
-        with db.write() as s:
-            found = _existing(s, rating.rating_id, trial_id)
+        with db.write_conn() as conn:
+            found = _existing(conn, rating.rating_id, trial_id)
             if found is not None:
                 return _resend(found, rating, trial_id, digest)
-            trial_session = s.scalar(select(Trial.session_id).where(Trial.id == trial_id))
-            if trial_session != auth.id:
+            if conn.execute(_TRIAL_SESSION, {"b_tid": trial_id}).scalar() != auth.id:
                 raise NotFoundError(f"session {auth.id} has no trial {trial_id}: reload the study page")
-            s.add(Rating(client_id=rating.rating_id, trial_id=trial_id, session_id=auth.id, score=rating.score,
-                         response_time_ms=rating.response_time_ms, interaction=rating.interaction,
-                         payload_sha256=digest))
-            s.flush()
             t = now()
-            counts = s.execute(
-                update(ParticipantSession).where(ParticipantSession.id == auth.id)
-                .values(n_rated=ParticipantSession.n_rated + 1, last_seen_at=t)
-                .returning(ParticipantSession.n_rated, ParticipantSession.n_trials,
-                           ParticipantSession.questionnaire_done)
-            ).first()
+            conn.execute(_INSERT, {
+                "client_id": rating.rating_id, "trial_id": trial_id, "session_id": auth.id, "score": rating.score,
+                "response_time_ms": rating.response_time_ms, "interaction": rating.interaction,
+                "payload_sha256": digest, "created_at": t})
+            counts = conn.execute(_COUNT, {"b_sid": auth.id, "b_t": t}).first()
             if counts is not None and counts[0] >= counts[1] and counts[2]:
-                sess = s.get(ParticipantSession, auth.id)
-                if sess is not None:
-                    mark_complete_if_done(sess)
+                conn.execute(_COMPLETE, {"b_sid": auth.id, "b_t": t})
     except IntegrityError:
         # a concurrent copy (PostgreSQL) or a racing second rating won: decide against what is stored now
-        with db.read() as s:
-            found = _existing(s, rating.rating_id, trial_id)
+        with db.read_conn() as conn:
+            found = _existing(conn, rating.rating_id, trial_id)
         if found is None:
             raise
         return _resend(found, rating, trial_id, digest)
     return RatingResult(True, rating.rating_id, trial_id, rating.score)
 
 
-def _existing(s: Any, rating_id: str, trial_id: int) -> tuple[str, int, str] | None:
+# Statements of the hot path, built once (Core on the tables: no ORM work per request).
+_R = cast(Table, Rating.__table__)
+_T = cast(Table, Trial.__table__)
+_S = cast(Table, ParticipantSession.__table__)
+_FIND = (select(_R.c.client_id, _R.c.trial_id, _R.c.payload_sha256)
+         .where(or_(_R.c.client_id == bindparam("b_cid"), _R.c.trial_id == bindparam("b_tid"))).limit(1))
+_TRIAL_SESSION = select(_T.c.session_id).where(_T.c.id == bindparam("b_tid"))
+_INSERT = insert(_R)
+_COUNT = (update(_S).where(_S.c.id == bindparam("b_sid"))
+          .values(n_rated=_S.c.n_rated + 1, last_seen_at=bindparam("b_t"))
+          .returning(_S.c.n_rated, _S.c.n_trials, _S.c.questionnaire_done))
+_COMPLETE = (update(_S).where(_S.c.id == bindparam("b_sid"), _S.c.status != "complete")
+             .values(status="complete", finished_at=bindparam("b_t")))
+
+
+def _existing(conn: Connection, rating_id: str, trial_id: int) -> tuple[str, int, str] | None:
     """(client id, trial id, payload hash) of a stored rating with this id or for this trial."""
-    row = s.execute(
-        select(Rating.client_id, Rating.trial_id, Rating.payload_sha256)
-        .where(or_(Rating.client_id == rating_id, Rating.trial_id == trial_id)).limit(1)
-    ).first()
+    row = conn.execute(_FIND, {"b_cid": rating_id, "b_tid": trial_id}).first()
     return None if row is None else (row[0], row[1], row[2])
 
 

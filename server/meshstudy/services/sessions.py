@@ -8,9 +8,9 @@ import secrets
 import urllib.parse
 from dataclasses import dataclass
 from datetime import timedelta
-from typing import Any
+from typing import Any, cast
 
-from sqlalchemy import delete, func, select
+from sqlalchemy import Table, bindparam, delete, func, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -101,14 +101,19 @@ def _existing(db: Database, study_id: str, pid: str) -> str | None:
 def authenticate(db: Database, session_id: str, token: str | None) -> AuthSession:
     """The session of ``session_id`` if ``token`` is its token; otherwise 404 (existence is not revealed)."""
     if token:
-        with db.read() as s:
-            row = s.execute(
-                select(ParticipantSession.token_sha256, ParticipantSession.study_id, Study.config_sha256)
-                .join(Study).where(ParticipantSession.id == session_id)
-            ).first()
+        with db.read_conn() as conn:
+            row = conn.execute(_AUTH, {"b_sid": session_id}).first()
         if row is not None and hmac.compare_digest(row[0], hash_token(token)):
             return AuthSession(session_id, row[1], row[2])
     raise NotFoundError(f"no session {session_id!r} for this token: start the study again from its link")
+
+
+_SESSION_T = cast(Table, ParticipantSession.__table__)
+_STUDY_T = cast(Table, Study.__table__)
+_AUTH = (
+    select(_SESSION_T.c.token_sha256, _SESSION_T.c.study_id, _STUDY_T.c.config_sha256)
+    .join(_STUDY_T).where(_SESSION_T.c.id == bindparam("b_sid"))
+)
 
 
 def stimulus_url(stimulus_id: int | None) -> str | None:
