@@ -5,11 +5,12 @@ Meshes: a subdivided icosphere (8 levels: 1,310,720 faces) and the Happy Buddha 
 keep their indices), each with one distorted variant (seeded normal noise of 1e-4 of the bounding-box diagonal
 plus a small smooth stretch).
 
-Baseline: the median time of ``trimesh.triangles.area(dist_vertices[faces])`` (gathering the triangles is part
-of it, as the metrics also start from vertices); the table also gives the ratio to ``area`` on pre-gathered
-triangles. Each figure is the median of REPEATS runs. Peak memory: tracemalloc (numpy reports its buffers to
-it) over building the Reference and computing every conforming metric, in a separate, untimed pass; and the
-process's peak resident set size (``ru_maxrss``) at the end.
+Baseline: ``trimesh.triangles.area(dist_vertices[faces])`` (gathering the triangles is part of it, as the
+metrics also start from vertices). Each step runs right after one baseline call, REPEATS times; the table gives
+the median time and the median of the per-repeat ratios, so a load change on the shared machine hits both
+sides of a ratio alike. Peak memory: tracemalloc (numpy reports its buffers to it) over building the Reference
+and computing every conforming metric, in a separate untimed pass; and the peak resident set (``ru_maxrss``)
+of a fresh child process that loads the arrays and does the same.
 
 Targets (issue 2): ase per variant <= 2x baseline; all conforming metrics of one variant <= 6x; building the
 Reference <= 10x; peak memory < 2 GB.
@@ -123,6 +124,36 @@ def bench(label: str, v: np.ndarray, f: np.ndarray, repeats: int) -> None:
     tracemalloc.stop()
     del r2
     print(f"peak traced memory (tracemalloc, build + all metrics): {peak / 2**30:.2f} GiB (target < 2 GB)")
+    total, above = rss_peak(v, f, w)
+    print(f"peak resident set of a fresh process doing the same (ru_maxrss): {total / 2**30:.2f} GiB in all, "
+          f"{above / 2**30:.2f} GiB above the loaded inputs and imports")
+
+
+_RSS_CHILD = """
+import resource, sys
+import numpy as np
+from meshstudy.metrics import Reference
+d = sys.argv[1]
+v, f, w = (np.load(f"{d}/{k}.npy") for k in "vfw")
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+Reference(v, f).compute(w)
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(after * 1024, (after - before) * 1024)
+"""
+
+
+def rss_peak(v: np.ndarray, f: np.ndarray, w: np.ndarray) -> tuple[int, int]:
+    """Peak RSS (bytes) of a child process that loads the arrays, builds the Reference and scores ``w``; and
+    the part of it above the inputs (the arrays go through a temporary folder, deleted afterwards)."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as d:
+        for key, arr in zip("vfw", (v, f, w), strict=True):
+            np.save(f"{d}/{key}.npy", arr)
+        out = subprocess.run([sys.executable, "-c", _RSS_CHILD, d], capture_output=True, text=True, check=True)
+    total, above = (int(x) for x in out.stdout.split())
+    return total, above
 
 
 def main(argv: list[str] | None = None) -> int:

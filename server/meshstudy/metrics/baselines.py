@@ -57,13 +57,13 @@ def ftar(ref_area: np.ndarray, dist_area: np.ndarray) -> float:
     return float(np.abs(dist_area - ref_area).sum()) / total if total > 0 else float("nan")
 
 
-def ftar_per_face(ref_area: np.ndarray, dist_area: np.ndarray) -> np.ndarray:
-    """``|S'_i - S_i| / S_i`` per face (m,), NaN where the reference face has zero area.
+def ftar_per_face(ref_area: np.ndarray, dist_area: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """``|S'_i - S_i| / S_i`` per face (m,), NaN where the reference face is degenerate (``valid`` False).
 
-    The area-weighted mean of this map is :func:`ftar`.
+    The area-weighted mean of this map is :func:`ftar` (up to the degenerate faces' tiny areas).
     """
     diff = np.abs(dist_area - ref_area)
-    return np.divide(diff, ref_area, out=np.full_like(diff, np.nan), where=ref_area > 0)
+    return np.divide(diff, ref_area, out=np.full_like(diff, np.nan), where=valid & (ref_area > 0))
 
 
 def fnvang(phi_ref: np.ndarray, phi_dist: np.ndarray) -> float:

@@ -375,7 +375,7 @@ class _Variant:
             return out
         if name == "ftar":
             assert self.dist_area is not None
-            return baselines.ftar_per_face(r.all_area, self.dist_area)
+            return baselines.ftar_per_face(r.all_area, self.dist_area, r.valid)
         if name == "fnvang":
             keep = self.fnvang_keep
             assert keep is not None
