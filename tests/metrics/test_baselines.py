@@ -125,3 +125,11 @@ def test_displacement_ignores_unreferenced_vertices():
     assert values["max_disp"] == pytest.approx(0.3 / np.sqrt(2), rel=1e-12)
     per = ref.per_element(w, "rms")
     assert per.shape == (10,) and np.isnan(per[-1]) and per[4] == pytest.approx(0.3 / np.sqrt(2))
+
+
+def test_ftar_per_face_is_nan_on_degenerate_reference_faces():
+    v, f = flat_grid(2)
+    v = np.vstack([v, v[0]])
+    f = np.vstack([f, [[0, 1, len(v) - 1]]])  # two coincident corners: zero area
+    per = Reference(v, f).per_face(1.1 * v, "ftar")
+    assert np.isnan(per[-1]) and np.allclose(per[:-1], 0.21)
