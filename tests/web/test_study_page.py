@@ -37,6 +37,18 @@ def session_after_consent(page: Page) -> dict[str, Any]:
     return session(page)
 
 
+def assert_fits_window(page: Page) -> None:
+    """Everything of the trial screen is inside the window, and the views get most of it."""
+    vw, vh = page.viewport_size["width"], page.viewport_size["height"]  # type: ignore[index]
+    for sel in ("#progress-label", "#stage", "#rating-options", "#next-button", "#rating-labels"):
+        box = page.locator(sel).bounding_box()
+        assert box is not None, sel
+        assert box["x"] >= 0 and box["y"] >= 0 and box["x"] + box["width"] <= vw + 0.5, (sel, box)
+        assert box["y"] + box["height"] <= vh + 0.5, (sel, box, vh)
+    stage = page.locator("#stage").bounding_box()
+    assert stage is not None and stage["height"] >= 0.6 * vh and stage["width"] == vw
+
+
 def ratings_of(server: LiveServer, session_id: str) -> dict[int, tuple[int, dict[str, Any], str]]:
     rows = server.query("SELECT trial_id, score, interaction, client_id FROM rating WHERE session_id = ?", session_id)
     out = {}
@@ -80,6 +92,7 @@ def test_complete_run_by_mouse_stores_every_rating_with_its_interaction(page: Pa
         if trial["kind"] == "trial":
             real = [t for t in session(page)["trials"] if t["kind"] == "trial"]
             assert label == f"Trial {real.index(trial) + 1} of {len(real)}"
+        assert page.get_attribute("#stage", "data-geometries") == "2", "geometries of earlier pairs not disposed"
         urls = page.evaluate("[document.getElementById('stage').dataset.leftUrl, "
                              "document.getElementById('stage').dataset.rightUrl]")
         ref, stim = trial["reference_url"], trial["stimulus_url"]
@@ -92,6 +105,7 @@ def test_complete_run_by_mouse_stores_every_rating_with_its_interaction(page: Pa
             ref_label = page.inner_text(f"#label-{trial['reference_side']}")
             assert ref_label == "Original"
             checked["drawn"] = True
+            assert_fits_window(page)
         if trial["stimulus_url"] == trial["reference_url"] and not checked["same_camera"]:
             # a hidden-reference pair: the same mesh twice, so one camera means identical halves
             page.evaluate("document.querySelectorAll('.side-label').forEach(e => e.style.visibility = 'hidden')")
@@ -163,6 +177,8 @@ def test_keyboard_only_run_completes(page: Page, live_server: LiveServer) -> Non
             training = page.evaluate("!document.getElementById('training-caption').hidden")
             marker = page.evaluate("document.getElementById('stage').dataset.rendered")
             if not training:
+                if not given:
+                    assert_fits_window(page)
                 seq = keys[len(given) % len(keys)]
                 for k in seq:
                     kb.press(k)
@@ -327,3 +343,59 @@ def test_shrinking_the_window_during_the_study_covers_the_views_with_a_message(p
     assert "900 × 500" in page.inner_text("#window-overlay-message")
     page.set_viewport_size({"width": 1366, "height": 768})
     page.wait_for_selector("#window-overlay", state="hidden")
+
+
+def test_loading_indicator_until_both_meshes_are_in_then_the_clock_starts(page: Page, live_server: LiveServer) -> None:
+    """While a pair's GLBs cannot be fetched the page shows the loading indicator (and retries), Next stays
+    disabled and the trial clock does not run: response time starts once both meshes are drawn."""
+    page.set_viewport_size({"width": 1280, "height": 800})
+    page.goto(f"{live_server.base}/s/demo")
+    consent(page)
+    practice = sum(1 for t in session_after_consent(page)["trials"] if t["kind"] == "practice")
+    run_with_mouse(page, stop_after=practice)  # through training and practice: trials follow one another
+    wait_rendered(page)
+    page.wait_for_timeout(300)  # the next pair's prefetch is done
+    page.route("**/api/stimuli/*", lambda route: route.abort())
+    rate_current(page, 5)
+    page.wait_for_timeout(300)
+    if page.get_attribute("#stage", "data-rendered"):  # that pair was prefetched before the network broke
+        rate_current(page, 5)
+        page.wait_for_timeout(300)
+    stuck = int(page.evaluate("document.body.dataset.trialId"))
+    assert page.is_visible("#stage-loading")
+    assert page.get_attribute("#stage", "data-rendered") == ""
+    assert page.is_disabled("#next-button")
+    assert "Could not load the shapes" in page.inner_text("#next-hint")
+    page.wait_for_timeout(1200)
+    page.unroute("**/api/stimuli/*")
+    wait_rendered(page)
+    assert int(page.evaluate("document.body.dataset.trialId")) == stuck
+    rate_current(page, 2)
+    page.wait_for_function("document.body.dataset.pending === '0'")
+    sid = page.evaluate("document.body.dataset.sessionId")
+    response_ms = dict(live_server.query("SELECT trial_id, response_time_ms FROM rating WHERE session_id = ?", sid))
+    on_trial = ratings_of(live_server, sid)[stuck][1]["time_on_trial_ms"]
+    assert on_trial - response_ms[stuck] >= 1500, (on_trial, response_ms[stuck])
+    assert response_ms[stuck] >= 600  # the minimum viewing time counts from the first frame
+
+
+def test_controls_have_accessible_names_and_visible_focus(page: Page, live_server: LiveServer) -> None:
+    page.set_viewport_size({"width": 1366, "height": 768})
+    page.goto(f"{live_server.base}/s/demo")
+    consent(page)
+    run_with_mouse(page, stop_after=0)
+    wait_rendered(page)
+    labels = live_server.config["scale"]["labels"]
+    for value, text in labels.items():
+        assert page.get_by_role("radio", name=f"{value}: {text}").count() == 1
+    assert page.get_by_role("radio").count() == 11
+    assert page.get_by_role("group", name="How different do the two shapes look?").count() == 1
+    assert page.get_by_role("button", name="Next").count() == 1
+    assert page.get_by_role("application").get_attribute("aria-label")
+    assert page.get_by_role("progressbar").count() == 1
+    assert "original is on the left" in page.inner_text("#view-heading")
+    page.keyboard.press("5")
+    outline = page.evaluate("""getComputedStyle(document.querySelector("#rating-options input[value='5'] + span"))
+        .outlineStyle""")
+    assert outline != "none", "the focused score has no visible focus ring"
+    assert page.evaluate("document.activeElement.value") == "5"

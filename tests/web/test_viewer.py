@@ -46,6 +46,9 @@ def test_both_meshes_drawn_in_their_halves(page: Page, static_server: str) -> No
     left, right = halves(shot(page))
     assert lit_fraction(left) > 0.05, "nothing drawn in the left view"
     assert lit_fraction(right) > 0.05, "nothing drawn in the right view"
+    frames = page.get_attribute("#stage", "data-frame")
+    page.wait_for_timeout(400)
+    assert page.get_attribute("#stage", "data-frame") == frames, "renders on demand only, not in a loop"
 
 
 def same_image(a: np.ndarray, b: np.ndarray) -> bool:

@@ -276,6 +276,8 @@ export class StudyFlow {
       sideLabels: single ? { left: 'Shape', right: null }
         : { left: refLeft ? 'Original' : 'Processed', right: refLeft ? 'Processed' : 'Original' },
       nextText: 'Next',
+      heading: single ? label : `${label}: the ${refLeft ? 'original is on the left, the processed shape on the right'
+        : 'processed shape is on the left, the original on the right'}`,
     });
     document.body.dataset.trialId = String(trial.id);
     document.body.dataset.trialPosition = String(trial.position);

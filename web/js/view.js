@@ -150,6 +150,7 @@ export class StudyView {
    * @param {string} [o.caption] training only
    * @param {number|null} [o.statedScore] training only: the score shown as the example's answer
    * @param {string} o.nextText
+   * @param {string} [o.heading] what a screen reader announces for this pair (default: the progress label)
    */
   prepareViewing(o) {
     const training = o.mode === 'training';
@@ -163,7 +164,7 @@ export class StudyView {
     $('label-left').textContent = o.sideLabels.left;
     $('label-right').textContent = o.sideLabels.right ?? '';
     this.stage.classList.toggle('single', o.sideLabels.right === null);
-    $('view-heading').textContent = training ? 'Training example' : o.progressLabel;
+    $('view-heading').textContent = training ? `Training example: ${o.caption ?? ''}` : (o.heading ?? o.progressLabel);
     this.ratingLocked = training;
     $('rating').classList.toggle('stated-score', training);
     for (const input of this._radios()) {
