@@ -79,7 +79,7 @@ class Distortion:
         faces: np.ndarray,
         params: Mapping[str, Any] | BaseModel | None = None,
         *,
-        seed: int | np.random.Generator | None = 0,
+        seed: int | np.random.Generator = 0,
         mask: np.ndarray | None = None,
     ) -> np.ndarray:
         """Apply the distortion and return new vertices (n, 3) float64; inputs are never modified."""
@@ -96,7 +96,8 @@ class Distortion:
             raise DistortionInputError(
                 f"distortion '{self.name}': region mask has shape {m.shape}, expected ({len(v)},) (one flag a vertex)"
             )
-        if isinstance(seed, bool) or not (seed is None or isinstance(seed, np.random.Generator | int)):
+        # No None: fresh OS entropy would make a stimulus impossible to regenerate from its record.
+        if isinstance(seed, bool) or not isinstance(seed, np.random.Generator | int):
             raise DistortionParameterError(f"seed must be a whole number >= 0 or a numpy Generator, got {seed!r}")
         if isinstance(seed, int) and seed < 0:
             raise DistortionParameterError(f"seed must be a whole number >= 0, got {seed}")
