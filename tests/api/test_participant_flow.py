@@ -205,3 +205,20 @@ def test_pages(client: TestClient, study: Any) -> None:
     assert client.get("/s/nope").status_code == 404
     assert client.get("/dashboard").status_code == 200
     assert client.get("/api/health").json() == {"status": "ok"}
+
+
+def test_no_ip_address_is_stored(client: TestClient, study: Any, db: Database) -> None:
+    sid, h = start(client, external={"PROLIFIC_PID": "ip-check"}, user_agent="UA")
+    tid = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"][0]["id"]
+    rate(client, sid, h, tid, rating_body(2))
+    client.put(f"/api/sessions/{sid}/questionnaire", json={"answers": {"knows_computer_graphics": True}}, headers=h)
+    from sqlalchemy import inspect, text
+
+    dump = []
+    with db.engine.connect() as conn:
+        for table in inspect(db.engine).get_table_names():
+            cols = [c["name"] for c in inspect(db.engine).get_columns(table)]
+            assert not any("ip" == c or c.endswith("_ip") or "address" in c for c in cols), (table, cols)
+            dump += [str(v) for row in conn.execute(text(f'SELECT * FROM "{table}"')) for v in row]
+    assert any("ip-check" in v for v in dump)  # the dump does see what was stored...
+    assert not any("testclient" in v or "127.0.0.1" in v for v in dump)  # ...and no client address is in it
