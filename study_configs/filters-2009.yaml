@@ -17,9 +17,9 @@ models:
     label: Horse
     file: horse_vhacd.off
     variants:
-      - {id: laplacian-1, label: "Laplacian x1", distortion: laplacian, params: {lam: 0.6, iterations: 1}}
-      - {id: laplacian-3, label: "Laplacian x3", distortion: laplacian, params: {lam: 0.6, iterations: 3}}
-      - {id: laplacian-10, label: "Laplacian x10", distortion: laplacian, params: {lam: 0.6, iterations: 10}}
+      - {id: laplacian-1, label: "Laplacian x1", distortion: laplacian, params: {lambda: 0.6, iterations: 1}}
+      - {id: laplacian-3, label: "Laplacian x3", distortion: laplacian, params: {lambda: 0.6, iterations: 3}}
+      - {id: laplacian-10, label: "Laplacian x10", distortion: laplacian, params: {lambda: 0.6, iterations: 10}}
       - {id: gaussian-1, label: "Gaussian x1", distortion: bilateral,
          params: {sigma_f: 0.7, sigma_g: 0.3, units: mean_edge, iterations: 1, repeat: reapply}}
       - {id: gaussian-3, label: "Gaussian x3", distortion: bilateral,
@@ -29,11 +29,11 @@ models:
       - {id: noisy, label: "noisy horse", distortion: noise, seed: 2009,
          params: {amplitude: 0.1, relative_to: mean_edge, distribution: gaussian, direction: normal}}
       - {id: noisy-laplacian-1, label: "noisy, Laplacian x1", after: noisy, distortion: laplacian,
-         params: {lam: 0.6, iterations: 1}}
+         params: {lambda: 0.6, iterations: 1}}
       - {id: noisy-laplacian-3, label: "noisy, Laplacian x3", after: noisy, distortion: laplacian,
-         params: {lam: 0.6, iterations: 3}}
+         params: {lambda: 0.6, iterations: 3}}
       - {id: noisy-laplacian-10, label: "noisy, Laplacian x10", after: noisy, distortion: laplacian,
-         params: {lam: 0.6, iterations: 10}}
+         params: {lambda: 0.6, iterations: 10}}
       - {id: noisy-gaussian-1, label: "noisy, Gaussian x1", after: noisy, distortion: bilateral,
          params: {sigma_f: 0.7, sigma_g: 0.3, units: mean_edge, iterations: 1, repeat: reapply}}
       - {id: noisy-gaussian-3, label: "noisy, Gaussian x3", after: noisy, distortion: bilateral,

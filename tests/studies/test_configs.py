@@ -85,6 +85,6 @@ def test_filters_2009_is_demonstration_two() -> None:
                 v = by_id[f"{start}{kind}-{k}"]
                 assert v.distortion == name and v.params["iterations"] == k
                 assert v.after == ("noisy" if start else None)
-    assert by_id["laplacian-1"].full_params()["lam"] == 0.6
+    assert by_id["laplacian-1"].full_params()["lambda"] == 0.6  # stored under its public name
     params = by_id["gaussian-3"].full_params()
     assert (params["sigma_f"], params["sigma_g"], params["units"]) == (0.7, 0.3, "mean_edge")

@@ -158,7 +158,7 @@ class VariantSpec(BaseModel):
             return {}
         from meshstudy.distortions import get
 
-        return get(self.distortion).validate_params(self.params).model_dump(mode="json")
+        return get(self.distortion).params_record(self.params)
 
 
 class ModelSpec(BaseModel):
