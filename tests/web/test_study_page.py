@@ -356,11 +356,13 @@ def test_loading_indicator_until_both_meshes_are_in_then_the_clock_starts(page: 
     wait_rendered(page)
     page.wait_for_timeout(300)  # the next pair's prefetch is done
     page.route("**/api/stimuli/*", lambda route: route.abort())
+    settled = ("document.getElementById('stage').dataset.rendered "
+               "|| document.getElementById('next-hint').textContent.includes('Could not load')")
     rate_current(page, 5)
-    page.wait_for_timeout(300)
+    page.wait_for_function(settled)
     if page.get_attribute("#stage", "data-rendered"):  # that pair was prefetched before the network broke
         rate_current(page, 5)
-        page.wait_for_timeout(300)
+        page.wait_for_function(settled)
     stuck = int(page.evaluate("document.body.dataset.trialId"))
     assert page.is_visible("#stage-loading")
     assert page.get_attribute("#stage", "data-rendered") == ""
