@@ -9,8 +9,8 @@ Baseline: ``trimesh.triangles.area(dist_vertices[faces])`` (gathering the triang
 metrics also start from vertices). Each step runs right after one baseline call, REPEATS times; the table gives
 the median time and the median of the per-repeat ratios, so a load change on the shared machine hits both
 sides of a ratio alike. Peak memory: tracemalloc (numpy reports its buffers to it) over building the Reference
-and computing every conforming metric, in a separate untimed pass; and the peak resident set (``ru_maxrss``)
-of a fresh child process that loads the arrays and does the same.
+and computing every conforming metric, in a separate untimed pass; and the peak resident set (VmHWM) of a
+fresh child process that loads the arrays and does the same.
 
 Targets (issue 2): ase per variant <= 2x baseline; all conforming metrics of one variant <= 6x; building the
 Reference <= 10x; peak memory < 2 GB.
@@ -125,26 +125,35 @@ def bench(label: str, v: np.ndarray, f: np.ndarray, repeats: int) -> None:
     del r2
     print(f"peak traced memory (tracemalloc, build + all metrics): {peak / 2**30:.2f} GiB (target < 2 GB)")
     total, above = rss_peak(v, f, w)
-    print(f"peak resident set of a fresh process doing the same (ru_maxrss): {total / 2**30:.2f} GiB in all, "
+    print(f"peak resident set of a fresh process doing the same (VmHWM): {total / 2**30:.2f} GiB in all, "
           f"{above / 2**30:.2f} GiB above the loaded inputs and imports")
 
 
 _RSS_CHILD = """
-import resource, sys
+import sys
 import numpy as np
 from meshstudy.metrics import Reference
+
+def status(key):
+    with open("/proc/self/status") as fh:
+        return next(int(line.split()[1]) * 1024 for line in fh if line.startswith(key))
+
 d = sys.argv[1]
 v, f, w = (np.load(f"{d}/{k}.npy") for k in "vfw")
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+with open("/proc/self/clear_refs", "w") as fh:  # reset the high-water mark to the current RSS
+    fh.write("5")
+before = status("VmRSS:")
 Reference(v, f).compute(w)
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(after * 1024, (after - before) * 1024)
+peak = status("VmHWM:")
+print(peak, peak - before)
 """
 
 
 def rss_peak(v: np.ndarray, f: np.ndarray, w: np.ndarray) -> tuple[int, int]:
-    """Peak RSS (bytes) of a child process that loads the arrays, builds the Reference and scores ``w``; and
-    the part of it above the inputs (the arrays go through a temporary folder, deleted afterwards)."""
+    """Peak RSS (bytes, VmHWM of /proc/self/status, reset after loading) of a child process that loads the
+    arrays, builds the Reference and scores ``w``; and the part of it above the RSS before the build. (The
+    child's ``ru_maxrss`` would include the parent's RSS at fork, so it is not used.) The arrays go through a
+    temporary folder, deleted afterwards."""
     import subprocess
     import tempfile
 
