@@ -222,3 +222,18 @@ def test_no_ip_address_is_stored(client: TestClient, study: Any, db: Database) -
             dump += [str(v) for row in conn.execute(text(f'SELECT * FROM "{table}"')) for v in row]
     assert any("ip-check" in v for v in dump)  # the dump does see what was stored...
     assert not any("testclient" in v or "127.0.0.1" in v for v in dump)  # ...and no client address is in it
+
+
+def test_out_of_range_numbers_are_422_not_500(client: TestClient, study: Any) -> None:
+    sid, h = start(client)
+    tid = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"][0]["id"]
+    assert rate(client, sid, h, 2**70, rating_body()).status_code == 422  # would overflow the driver
+    assert client.get(f"/api/stimuli/{2**70}.glb").status_code == 422
+    nan_body = ('{"rating_id": "nan-rating-0001", "score": 3, "response_time_ms": 5, '
+                '"interaction": {"zoom_extent": NaN}}')
+    r = client.put(f"/api/sessions/{sid}/trials/{tid}/rating", content=nan_body,
+                   headers={**h, "Content-Type": "application/json"})
+    assert r.status_code == 422
+    r = client.put(f"/api/sessions/{sid}/questionnaire", headers=h,
+                   json={"answers": {"knows_computer_graphics": True, "age": 10**30}})
+    assert r.status_code == 422

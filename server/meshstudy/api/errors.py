@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
+from typing import Any
+
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from meshstudy.errors import ConfigError, MeshstudyError
@@ -31,5 +35,25 @@ async def _handle(_request: Request, exc: Exception) -> JSONResponse:
     return JSONResponse({"detail": str(exc)}, status_code=code, headers=headers)
 
 
+def _safe(value: Any) -> Any:
+    """``value`` if strict JSON can carry it (no NaN / infinity), else its repr."""
+    try:
+        json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError):
+        return repr(value)
+    return value
+
+
+async def _validation(_request: Request, exc: Exception) -> JSONResponse:
+    """FastAPI's 422 list, with inputs made JSON-safe (its own handler fails with a 500 on a NaN input)."""
+    assert isinstance(exc, RequestValidationError)
+    detail = [
+        {"type": e.get("type"), "loc": list(e.get("loc", ())), "msg": e.get("msg"), "input": _safe(e.get("input"))}
+        for e in exc.errors()
+    ]
+    return JSONResponse({"detail": detail}, status_code=422)
+
+
 def install(app: FastAPI) -> None:
     app.add_exception_handler(MeshstudyError, _handle)
+    app.add_exception_handler(RequestValidationError, _validation)

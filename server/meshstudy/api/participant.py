@@ -11,6 +11,7 @@ from fastapi import APIRouter, Response, status
 
 from meshstudy.api.deps import DbDep, ParticipantDep, run_db
 from meshstudy.api.schemas import (
+    DbId,
     QuestionnaireIn,
     QuestionnaireOut,
     RatingIn,
@@ -49,7 +50,7 @@ def get_session(auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
             status_code=status.HTTP_201_CREATED,
             responses={200: {"model": RatingOut, "description": "the same rating again: nothing new stored"},
                        409: {"description": "the rating id was used with another payload, or the trial is rated"}})
-async def put_rating(trial_id: int, body: RatingIn, auth: ParticipantDep, db: DbDep, response: Response) -> RatingOut:
+async def put_rating(trial_id: DbId, body: RatingIn, auth: ParticipantDep, db: DbDep, response: Response) -> RatingOut:
     # async + run_db: inline on SQLite, thread pool on PostgreSQL (the hot path; every other route is a sync def)
     rating = ratings.RatingInput(body.rating_id, body.score, body.response_time_ms,
                                  None if body.interaction is None else body.interaction.model_dump(mode="json"))

@@ -17,7 +17,7 @@ NonNegFloat = Annotated[float, Field(ge=0, le=1e9)]
 
 
 class _In(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class Screen(_In):
@@ -63,7 +63,7 @@ class RatingIn(_In):
     rating_id: Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9_-]{8,64}$")] = Field(
         description="made by the client (a UUID): resending the same id and payload is safe"
     )
-    score: StrictInt
+    score: Annotated[StrictInt, Field(ge=-(10**6), le=10**6)] = Field(description="on the study's scale")
     response_time_ms: NonNegInt
     interaction: Interaction | None = None
 
@@ -75,8 +75,20 @@ class RatingOut(BaseModel):
     stored: bool = Field(description="false when this exact rating was already stored (a resend)")
 
 
+Answer = (
+    StrictBool
+    | Annotated[StrictInt, Field(ge=-(10**12), le=10**12)]
+    | Annotated[float, Field(ge=-1e12, le=1e12)]
+    | Annotated[str, StringConstraints(max_length=5000)]
+    | None
+)
+
+DbId = Annotated[int, Field(ge=1, le=2**31 - 1)]
+"""A database id in a path: bounded, so a huge number is a 404/422, never an integer overflow in the driver."""
+
+
 class QuestionnaireIn(_In):
-    answers: dict[str, StrictBool | int | float | str | None]
+    answers: Annotated[dict[Annotated[str, StringConstraints(max_length=64)], Answer], Field(max_length=100)]
 
 
 class QuestionnaireOut(BaseModel):

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Header, Response
 from fastapi.responses import FileResponse
 
 from meshstudy.api.deps import DbDep
+from meshstudy.api.schemas import DbId
 from meshstudy.services.errors import NotFoundError
 from meshstudy.services.stimuli import stimulus_file
 
@@ -27,7 +28,7 @@ def etag_matches(header: str | None, etag: str) -> bool:
 
 @router.get("/stimuli/{stimulus_id}.glb", response_class=FileResponse,
             responses={200: {"content": {"model/gltf-binary": {}}}, 304: {"description": "not modified"}})
-def get_stimulus(stimulus_id: int, db: DbDep, if_none_match: str | None = Header(default=None)) -> Response:
+def get_stimulus(stimulus_id: DbId, db: DbDep, if_none_match: str | None = Header(default=None)) -> Response:
     path, sha = stimulus_file(db, stimulus_id)
     etag = f'"{sha}"'
     headers = {"ETag": etag, "Cache-Control": CACHE_CONTROL}
