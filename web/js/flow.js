@@ -87,7 +87,7 @@ export class StudyFlow {
     this.settings = normalizeRendering(this.study.rendering);
     this.minWindow = this.study.quality?.min_window ?? { width: 0, height: 0 };
     this.view.setTitle(this.study.title ?? 'Perception study');
-    this.view.buildScale(this.study.scale ?? { min: 0, max: 10, labels: {} });
+    this.view.buildScale(this.study.scale ?? { min: 0, max: 10, labels: {} }, this.study.method?.kind);
     const saved = readJSON(this.store, this.sessionKey, null);
     if (saved && saved.session_id && saved.token) {
       this.api.setToken(saved.token);
@@ -167,7 +167,6 @@ export class StudyFlow {
     if (!c || !c.ready) return;
     c.score = score;
     c.scoreAt = this.recorder.elapsed();
-    if (this.recorder.firstInteraction === null) this.recorder.firstInteraction = c.scoreAt;
     this._updateNext();
   }
 

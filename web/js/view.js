@@ -107,8 +107,9 @@ export class StudyView {
   /**
    * Build the 0..max radio buttons with the scale's labels.
    * @param {{min: number, max: number, labels?: Record<string, string>}} scale
+   * @param {string} [methodKind] 'acr_hr' asks about the one shape shown, otherwise about the pair
    */
-  buildScale(scale) {
+  buildScale(scale, methodKind = 'double_stimulus') {
     this.scale = { min: scale.min, max: scale.max };
     const labels = scale.labels ?? {};
     const options = $('rating-options');
@@ -135,9 +136,10 @@ export class StudyView {
     }
     const lo = labels[String(scale.min)];
     const hi = labels[String(scale.max)];
+    const question = methodKind === 'acr_hr' ? 'How much does this shape look altered?' : 'How different do the two shapes look?';
     $('rating-legend').textContent = lo && hi
-      ? `How different do the two shapes look? ${scale.min} = ${lo}, ${scale.max} = ${hi}`
-      : `How different do the two shapes look? (${scale.min} to ${scale.max})`;
+      ? `${question} ${scale.min} = ${lo}, ${scale.max} = ${hi}`
+      : `${question} (${scale.min} to ${scale.max})`;
   }
 
   /**
@@ -202,7 +204,8 @@ export class StudyView {
   /** @param {boolean} enabled @param {string} hint why it is disabled, or what Enter does */
   setNext(enabled, hint) {
     /** @type {HTMLButtonElement} */ ($('next-button')).disabled = !enabled;
-    $('next-hint').textContent = hint;
+    const el = $('next-hint');
+    if (el.textContent !== hint) el.textContent = hint;
   }
 
   /** @returns {boolean} */
