@@ -69,7 +69,12 @@ def sample_surface(vertices: np.ndarray, faces: np.ndarray, count: int, rng: np.
 
 
 def point_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """Exact distance (k,) from each point (k, 3) to the closest triangle of the mesh."""
+    """Exact distance (k,) from each point (k, 3) to the closest triangle of the mesh.
+
+    First the triangles of the few nearest centroids; then, for the points where a triangle not tried could
+    still be closer (its centroid is within ``best + radius_max``), every such triangle whose own bound
+    ``|p - c_j| - radius_j`` is below the best distance so far.
+    """
     tri = vertices[faces]
     centroids = tri.mean(axis=1)
     radius = np.linalg.norm(tri - centroids[:, None, :], axis=2).max(axis=1)
@@ -82,11 +87,17 @@ def point_surface_distance(points: np.ndarray, vertices: np.ndarray, faces: np.n
     best = _distances(points.repeat(k, axis=0), tri[cidx.reshape(-1)]).reshape(-1, k).min(axis=1)
     # Any triangle j not tried is at least |p - c_j| - radius_j >= cdist[:, -1] - rmax away.
     unsure = np.flatnonzero((best > cdist[:, -1] - rmax) & (k < len(faces)))
-    for i in unsure:
-        cand = tree.query_ball_point(points[i], best[i] + rmax)
-        if cand:
-            d = _distances(np.repeat(points[i : i + 1], len(cand), axis=0), tri[cand])
-            best[i] = min(best[i], float(d.min()))
+    if len(unsure):
+        lists = tree.query_ball_point(points[unsure], best[unsure] + rmax)
+        lengths = np.fromiter((len(c) for c in lists), dtype=np.int64, count=len(lists))
+        cand = np.fromiter((j for c in lists for j in c), dtype=np.int64, count=int(lengths.sum()))
+        owner = np.repeat(unsure, lengths)
+        bound = np.linalg.norm(points[owner] - centroids[cand], axis=1) - radius[cand]
+        keep = bound < best[owner]
+        owner, cand = owner[keep], cand[keep]
+        if len(owner):
+            d = _distances(points[owner], tri[cand])
+            np.minimum.at(best, owner, d)
     return best
 
 
