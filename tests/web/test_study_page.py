@@ -162,6 +162,7 @@ def test_keyboard_only_run_completes(page: Page, live_server: LiveServer) -> Non
     assert page.evaluate(focused) == "consent-button"
     kb.press("Enter")
     given: list[int] = []
+    shown_examples: list[int] = []
     keys = [["7"], ["1", "0"], ["0"], ["ArrowRight", "ArrowRight"], ["3"]]
     while True:
         name = wait_screen(page, "instructions", "interlude", "view", "questionnaire", "finish")
@@ -176,6 +177,12 @@ def test_keyboard_only_run_completes(page: Page, live_server: LiveServer) -> Non
             wait_rendered(page)
             training = page.evaluate("!document.getElementById('training-caption').hidden")
             marker = page.evaluate("document.getElementById('stage').dataset.rendered")
+            if training:
+                stated = live_server.config["phases"]["training"][len(shown_examples)]["stated_score"]
+                shown_examples.append(stated)
+                assert f"example of a score of {stated}" in page.inner_text("#training-caption")
+                assert page.evaluate("document.querySelector('#rating-options input:checked').value") == str(stated)
+                assert page.locator("#rating-options input:enabled").count() == 0, "a stated score cannot be changed"
             if not training:
                 if not given:
                     assert_fits_window(page)
@@ -201,6 +208,7 @@ def test_keyboard_only_run_completes(page: Page, live_server: LiveServer) -> Non
             wait_screen(page, "finish", timeout=60_000)
         else:
             break
+    assert shown_examples == [e["stated_score"] for e in live_server.config["phases"]["training"]] == [0, 10]
     sid = page.evaluate("document.body.dataset.sessionId")
     stored = ratings_of(live_server, sid)
     assert sorted(s for s, _, _ in stored.values()) == sorted(given)
