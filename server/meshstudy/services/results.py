@@ -85,9 +85,14 @@ def progress(db: Database, study_id: str, *, abandoned_after: timedelta) -> dict
 
 
 def _rows(db: Database, study_id: str, session_id: str | None = None) -> Iterator[dict[str, Any]]:
-    """Long-format rows, one per rating, streamed in batches (``yield_per``)."""
+    """Long-format rows, one per rating, streamed in batches (plain column rows: no ORM identity map)."""
     query = (
-        select(Rating, Trial, ParticipantSession.external_pid, Stimulus, Model.key)
+        select(
+            Rating.client_id, Rating.session_id, ParticipantSession.external_pid, Trial.id, Trial.position,
+            Trial.phase, Trial.kind, Trial.repetition, Stimulus.id, Model.key, Stimulus.variant,
+            Stimulus.is_reference, Stimulus.distortion, Stimulus.distortion_version, Stimulus.params, Stimulus.seed,
+            Trial.reference_side, Rating.score, Rating.response_time_ms, Rating.interaction, Rating.created_at,
+        )
         .join(Trial, Rating.trial_id == Trial.id)
         .join(ParticipantSession, Rating.session_id == ParticipantSession.id)
         .join(Stimulus, Trial.stimulus_id == Stimulus.id)
@@ -99,23 +104,21 @@ def _rows(db: Database, study_id: str, session_id: str | None = None) -> Iterato
     if session_id is not None:
         query = query.where(Rating.session_id == session_id)
     with db.read() as s:
-        for rating, trial, pid, stim, model_key in s.execute(query):
-            inter = rating.interaction or {}
+        for (client_id, sess_id, pid, trial_id, position, phase, kind, repetition, stim_id, model_key, variant,
+             is_ref, distortion, distortion_version, params, seed, side, score, rt, interaction,
+             created_at) in s.execute(query):
+            inter = interaction or {}
             window = inter.get("window") or {}
-            row = {
-                "rating_id": rating.client_id, "session_id": rating.session_id, "external_pid": pid,
-                "trial_id": trial.id, "position": trial.position, "phase": trial.phase, "trial_kind": trial.kind,
-                "repetition": trial.repetition, "stimulus_id": stim.id, "model": model_key, "variant": stim.variant,
-                "is_reference": stim.is_reference, "distortion": stim.distortion,
-                "distortion_version": stim.distortion_version, "params": stim.params, "seed": stim.seed,
-                "reference_side": trial.reference_side, "score": rating.score,
-                "response_time_ms": rating.response_time_ms,
+            yield {
+                "rating_id": client_id, "session_id": sess_id, "external_pid": pid, "trial_id": trial_id,
+                "position": position, "phase": phase, "trial_kind": kind, "repetition": repetition,
+                "stimulus_id": stim_id, "model": model_key, "variant": variant, "is_reference": is_ref,
+                "distortion": distortion, "distortion_version": distortion_version, "params": params, "seed": seed,
+                "reference_side": side, "score": score, "response_time_ms": rt,
                 **{k: inter.get(k) for k in INTERACTION_COLUMNS},
                 "window_width": window.get("width"), "window_height": window.get("height"),
-                "rated_at": as_utc(rating.created_at).isoformat(),
+                "rated_at": as_utc(created_at).isoformat(), "interaction": interaction,
             }
-            yield row | {"interaction": rating.interaction}
-            s.expunge_all()
 
 
 def neutralise(value: Any) -> Any:
