@@ -237,3 +237,17 @@ def test_out_of_range_numbers_are_422_not_500(client: TestClient, study: Any) ->
     r = client.put(f"/api/sessions/{sid}/questionnaire", headers=h,
                    json={"answers": {"knows_computer_graphics": True, "age": 10**30}})
     assert r.status_code == 422
+
+
+def test_quality_flags_in_session_list(client: TestClient, db: Database, tmp_path: Path) -> None:
+    gold = {"model": "king", "variant": "noise-3", "min_score": 6, "max_score": 10}
+    make_study(db, tmp_path, quality={"min_viewing_seconds": 3, "gold": [gold]})
+    sid, h = start(client)
+    trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
+    for t in trials:  # every score 1: the gold pair (expected 6-10) fails; one rating is too fast
+        body = rating_body(1)
+        if t["position"] == 0:
+            body["interaction"]["time_on_trial_ms"] = 500
+        assert rate(client, sid, h, t["id"], body).status_code == 201
+    listed = client.get("/api/admin/studies/demo/sessions", headers=admin_headers()).json()
+    assert listed[0]["quality"] == {"gold_rated": 1, "gold_failed": 1, "too_fast": 1, "hidden_reference_max": 1}

@@ -178,6 +178,13 @@ class StudyProgress(BaseModel):
     stimuli: list[StimulusProgress]
 
 
+class QualityFlags(BaseModel):
+    gold_rated: int
+    gold_failed: int
+    too_fast: int = Field(description="ratings given before the minimum viewing time (by the page's time on trial)")
+    hidden_reference_max: int | None = Field(description="the highest score given to a reference-vs-reference pair")
+
+
 class SessionSummary(BaseModel):
     session_id: str
     status: str
@@ -191,6 +198,7 @@ class SessionSummary(BaseModel):
     screen: dict[str, Any] | None
     user_agent: str | None
     seed: int
+    quality: QualityFlags | None = None
 
 
 class ParticipantData(BaseModel):

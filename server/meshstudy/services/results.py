@@ -19,6 +19,7 @@ from meshstudy.db.engine import Database
 from meshstudy.db.models import Model, ParticipantSession, QuestionnaireAnswer, Rating, Stimulus, Study, Trial
 from meshstudy.services._time import as_utc, now
 from meshstudy.services.errors import NotFoundError
+from meshstudy.services.studies import parsed_config
 
 EXPORT_BATCH = 500
 INTERACTION_COLUMNS = (
@@ -171,12 +172,49 @@ def _json_chunks(db: Database, study_id: str, session_id: str | None) -> Iterato
 
 
 def list_sessions(db: Database, study_id: str, *, abandoned_after: timedelta) -> list[dict[str, Any]]:
+    """One summary per session, with its quality-control flags (see :func:`quality_flags`)."""
     _study_or_404(db, study_id)
     cutoff = now() - abandoned_after
+    flags = quality_flags(db, study_id)
     with db.read() as s:
         sessions = list(s.scalars(select(ParticipantSession).where(ParticipantSession.study_id == study_id)
                                   .order_by(ParticipantSession.started_at)))
-    return [_session_summary(x, cutoff) for x in sessions]
+    empty = {"gold_rated": 0, "gold_failed": 0, "too_fast": 0, "hidden_reference_max": None}
+    return [_session_summary(x, cutoff) | {"quality": flags.get(x.id, dict(empty))} for x in sessions]
+
+
+def quality_flags(db: Database, study_id: str) -> dict[str, dict[str, Any]]:
+    """Per session: gold pairs rated and failed (score outside the stated range), ratings given faster than the
+    minimum viewing time (by the page's time on trial), and the highest score given to a hidden reference pair
+    (expected near the scale's minimum). Flags only: the raw data is never changed."""
+    with db.read() as s:
+        study = s.get(Study, study_id)
+        if study is None:
+            raise NotFoundError(f"no study {study_id!r}")
+        cfg = parsed_config(study)
+        by_ref = {(key, variant): sid for sid, key, variant in s.execute(
+            select(Stimulus.id, Model.key, Stimulus.variant).join(Model).where(Model.study_id == study_id))}
+        gold = {by_ref[(g.model, g.variant)]: (g.min_score, g.max_score) for g in cfg.quality.gold
+                if (g.model, g.variant) in by_ref}
+        min_ms = cfg.quality.min_viewing_seconds * 1000
+        out: dict[str, dict[str, Any]] = {}
+        query = (select(Rating.session_id, Trial.kind, Trial.stimulus_id, Rating.score, Rating.interaction)
+                 .join(Trial, Rating.trial_id == Trial.id).join(ParticipantSession)
+                 .where(ParticipantSession.study_id == study_id, Trial.phase == "trial")
+                 .execution_options(yield_per=EXPORT_BATCH))
+        for sid, kind, stim, score, inter in s.execute(query):
+            f = out.setdefault(sid, {"gold_rated": 0, "gold_failed": 0, "too_fast": 0, "hidden_reference_max": None})
+            if kind == "gold" and stim in gold:
+                f["gold_rated"] += 1
+                lo, hi = gold[stim]
+                f["gold_failed"] += int(not lo <= score <= hi)
+            elif kind == "hidden_reference":
+                prev = f["hidden_reference_max"]
+                f["hidden_reference_max"] = score if prev is None else max(prev, score)
+            shown = (inter or {}).get("time_on_trial_ms")
+            if isinstance(shown, int | float) and shown < min_ms:
+                f["too_fast"] += 1
+    return out
 
 
 def _session_summary(x: ParticipantSession, cutoff: Any) -> dict[str, Any]:
