@@ -168,7 +168,17 @@ def test_weights_raise_ase_at_sharp_edges_only():
     w[top, 0] *= 0.2
     sharp = Reference(w, f)
     assert sharp.weights.max() > np.pi / 2
-    assert set(np.unique(sharp.weights)) <= {1.0} | set(sharp.weights[sharp.weights > np.pi / 2])
+    # Independently, with trimesh's face adjacency: w = largest normal angle to a neighbour if > pi/2, else 1.
+    import trimesh
+
+    tm = trimesh.Trimesh(w, f, process=False)
+    maxphi = np.zeros(len(f))
+    for (fa, fb), ang in zip(tm.face_adjacency, tm.face_adjacency_angles, strict=True):
+        maxphi[fa] = max(maxphi[fa], ang)
+        maxphi[fb] = max(maxphi[fb], ang)
+    expected = np.where(maxphi > np.pi / 2, maxphi, 1.0)
+    np.testing.assert_allclose(sharp.weights, expected, rtol=1e-12)
+    assert (expected > 1).sum() >= 4
     noisy = w + 0.01 * np.random.default_rng(8).normal(size=w.shape)
     values = sharp.compute(noisy, ["ase", "ase_weighted"])
     assert values["ase_weighted"] > values["ase"]
