@@ -45,6 +45,9 @@ class Settings(BaseSettings):
         description="NORMAL (WAL): a committed rating survives a crash or kill -9 of the server, not a power cut; "
         "FULL also survives a power cut, at the cost of one fsync per rating",
     )
+    sqlite_background_checkpoint: bool = Field(
+        default=True, description="checkpoint the WAL in a background thread instead of inside a request"
+    )
     db_pool_size: int = Field(default=8, ge=1)
     threadpool_size: int = Field(default=8, ge=1, description="worker threads for the sync database routes")
     abandoned_after_minutes: float = Field(default=60.0, gt=0, description="an active session unseen this long")

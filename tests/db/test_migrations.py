@@ -81,3 +81,25 @@ def test_write_transactions_are_immediate_on_sqlite(tmp_path: Path) -> None:
         assert _can_write(path)
     finally:
         db.dispose()
+
+
+def test_background_checkpoint_moves_the_wal_into_the_database(tmp_path: Path) -> None:
+    import time
+
+    from sqlalchemy import text
+
+    path = tmp_path / "c.sqlite"
+    db = Database.from_url(f"sqlite:///{path}", background_checkpoint=True)
+    try:
+        with db.engine.connect() as conn:
+            assert conn.exec_driver_sql("PRAGMA wal_autocheckpoint").scalar() == 0  # not inside requests
+        with db.write_conn() as conn:
+            conn.execute(text("CREATE TABLE blob (x BLOB)"))
+            conn.execute(text("INSERT INTO blob VALUES (zeroblob(2000000))"))
+        small = path.stat().st_size
+        deadline = time.monotonic() + 10
+        while path.stat().st_size < 2_000_000 and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert small < 2_000_000 <= path.stat().st_size  # the checkpointer copied the pages in
+    finally:
+        db.dispose()

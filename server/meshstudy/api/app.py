@@ -24,7 +24,8 @@ def open_database(settings: Settings) -> Database:
     migrate); otherwise an outdated schema refuses to start with the command that fixes it.
     """
     db = Database.from_url(settings.database_url, busy_timeout_ms=settings.sqlite_busy_timeout_ms,
-                           synchronous=settings.sqlite_synchronous, pool_size=settings.db_pool_size)
+                           synchronous=settings.sqlite_synchronous, pool_size=settings.db_pool_size,
+                           background_checkpoint=settings.sqlite_background_checkpoint)
     auto = settings.auto_upgrade if settings.auto_upgrade is not None else db.is_sqlite
     if auto:
         upgrade(db.engine)

@@ -29,7 +29,10 @@ def _sqlite_file(url: str) -> Path | None:
     return Path(database)
 
 
-def make_engine(url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "NORMAL", pool_size: int = 8) -> Engine:
+def make_engine(
+    url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "NORMAL", pool_size: int = 8,
+    background_checkpoint: bool = False,
+) -> Engine:
     """A SQLAlchemy engine for ``url`` (``sqlite:///file`` or ``postgresql+psycopg://...``).
 
     For SQLite, the parent folder of the file is created, and every connection gets ``journal_mode=WAL``,
@@ -49,7 +52,7 @@ def make_engine(url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "
         engine = create_engine(
             url, connect_args={"check_same_thread": False}, pool_size=pool_size, max_overflow=pool_size
         )
-        _install_sqlite_listeners(engine, busy_timeout_ms, synchronous)
+        _install_sqlite_listeners(engine, busy_timeout_ms, synchronous, background_checkpoint)
         return engine
     if backend == "postgresql":
         if parsed.get_driver_name() not in ("psycopg", ""):
@@ -60,7 +63,7 @@ def make_engine(url: str, *, busy_timeout_ms: int = 10_000, synchronous: str = "
     raise ConfigError(f"unsupported database {backend!r} in {url!r}; use sqlite:///... or postgresql+psycopg://...")
 
 
-def _install_sqlite_listeners(engine: Engine, busy_timeout_ms: int, synchronous: str) -> None:
+def _install_sqlite_listeners(engine: Engine, busy_timeout_ms: int, synchronous: str, background: bool) -> None:
     @event.listens_for(engine, "connect")
     def _on_connect(dbapi_connection: Any, _record: Any) -> None:
         dbapi_connection.isolation_level = None  # let SQLAlchemy's "begin" event below emit BEGIN
@@ -69,6 +72,8 @@ def _install_sqlite_listeners(engine: Engine, busy_timeout_ms: int, synchronous:
         cursor.execute("PRAGMA foreign_keys=ON")
         cursor.execute(f"PRAGMA busy_timeout={int(busy_timeout_ms)}")
         cursor.execute(f"PRAGMA synchronous={synchronous}")
+        if background:  # Database's checkpointer thread does it, off the request path
+            cursor.execute("PRAGMA wal_autocheckpoint=0")
         cursor.close()
 
     @event.listens_for(engine, "begin")
@@ -79,7 +84,9 @@ def _install_sqlite_listeners(engine: Engine, busy_timeout_ms: int, synchronous:
 class Database:
     """The engine plus two session factories: :meth:`read` and :meth:`write` transactions."""
 
-    def __init__(self, engine: Engine) -> None:
+    CHECKPOINT_INTERVAL_S = 1.0
+
+    def __init__(self, engine: Engine, *, background_checkpoint: bool = False) -> None:
         self.engine = engine
         self.is_sqlite = engine.dialect.name == "sqlite"
         self._read = sessionmaker(engine, expire_on_commit=False)
@@ -88,10 +95,29 @@ class Database:
         self._write_lock: contextlib.AbstractContextManager[Any] = (
             threading.Lock() if self.is_sqlite else contextlib.nullcontext()
         )
+        self._stop = threading.Event()
+        self._checkpointer: threading.Thread | None = None
+        if background_checkpoint and self.is_sqlite:
+            self._checkpointer = threading.Thread(target=self._checkpoint_loop, name="sqlite-checkpoint", daemon=True)
+            self._checkpointer.start()
+
+    def _checkpoint_loop(self) -> None:
+        """Copy the WAL into the database every second (PASSIVE: never waits for, nor blocks, a writer).
+
+        Requests then never pay for a checkpoint's fsync of the database file; a crash loses nothing (the WAL
+        holds every committed transaction until it is checkpointed).
+        """
+        while not self._stop.wait(self.CHECKPOINT_INTERVAL_S):
+            try:
+                with self.engine.connect() as conn:
+                    conn.exec_driver_sql("PRAGMA wal_checkpoint(PASSIVE)")
+            except Exception:  # a checkpoint is an optimisation: retried next second
+                continue
 
     @classmethod
-    def from_url(cls, url: str, **kwargs: Any) -> Database:
-        return cls(make_engine(url, **kwargs))
+    def from_url(cls, url: str, *, background_checkpoint: bool = False, **kwargs: Any) -> Database:
+        engine = make_engine(url, background_checkpoint=background_checkpoint, **kwargs)
+        return cls(engine, background_checkpoint=background_checkpoint)
 
     @contextlib.contextmanager
     def read(self) -> Iterator[Session]:
@@ -118,4 +144,7 @@ class Database:
             yield conn
 
     def dispose(self) -> None:
+        self._stop.set()
+        if self._checkpointer is not None:
+            self._checkpointer.join(timeout=5)
         self.engine.dispose()
