@@ -184,7 +184,8 @@ def test_pool_in_a_threaded_process_gives_the_same_result(tmp_path: Path) -> Non
         "      - {id: n1, distortion: noise, seed: 1}\n      - {id: n2, distortion: noise, seed: 2, region: rough}\n"
     )
     serial = generate_study(cfg, out_dir=tmp_path / "serial", workers=1, progress=False)
-    assert _pool_context().get_start_method() == "fork"
+    if threading.active_count() == 1:  # earlier tests in the same run may have left threads alive
+        assert _pool_context().get_start_method() == "fork"
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
     thread.start()
