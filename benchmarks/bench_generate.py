@@ -29,6 +29,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from meshstudy.geometry.gltf import to_glb
+from meshstudy.geometry.io import off_bytes
 from meshstudy.geometry.mesh import Mesh
 from meshstudy.studies import generate as gen
 from meshstudy.studies.config import load_study_config
@@ -63,7 +64,7 @@ def files_only(config_path: Path, models_dir: Path | None, out: Path) -> float:
     t0 = time.perf_counter()
     for k, job in enumerate(jobs):
         mesh = Mesh(job.ref_vertices, job.faces)
-        (out / f"{k}.off").write_bytes(gen.off_bytes(mesh))
+        (out / f"{k}.off").write_bytes(off_bytes(mesh))
         (out / f"{k}.glb").write_bytes(to_glb(mesh.vertices, mesh.faces))
     return time.perf_counter() - t0
 
@@ -83,7 +84,7 @@ def breakdown(config_path: Path, models_dir: Path | None, out: Path) -> dict[str
         spent[f"distortion {kind}"] += time.perf_counter() - t0
         mesh = Mesh(v, job.faces)
         t0 = time.perf_counter()
-        (out / f"{job.sid}.off").write_bytes(gen.off_bytes(mesh))
+        (out / f"{job.sid}.off").write_bytes(off_bytes(mesh))
         (out / f"{job.sid}.glb").write_bytes(to_glb(mesh.vertices, mesh.faces))
         spent["files (OFF + GLB)"] += time.perf_counter() - t0
         t0 = time.perf_counter()

@@ -159,9 +159,8 @@ def test_progress_bar_stays_off_when_stderr_is_not_a_terminal(
 
 
 def test_master_files_read_back_bit_for_bit() -> None:
-    from meshstudy.geometry.io import parse_mesh
+    from meshstudy.geometry.io import off_bytes, parse_mesh
     from meshstudy.geometry.mesh import Mesh
-    from meshstudy.studies.generate import off_bytes
 
     rng = np.random.default_rng(7)
     v = rng.normal(size=(500, 3)) * 10.0 ** rng.integers(-300, 300, size=(500, 1))

@@ -4,7 +4,7 @@ Vertex i of the file is vertex i of the mesh: nothing is merged, dropped or reor
 ``process=True`` does all three). OFF and OBJ are parsed here because trimesh silently returns an empty mesh
 for TAB-separated OBJ files (seen on real data) and splits vertices on ``vt``/``vn`` indices; PLY, STL and
 GLB/glTF go through trimesh with ``process=False``. Polygons are triangulated as a fan from their first
-corner, which is deterministic. Files are written in float64-exact text (``%.17g``) so a master copy
+corner, which is deterministic. Files are written in float64-exact text (shortest round-trip floats) so a master copy
 round-trips bit for bit.
 """
 
@@ -239,33 +239,36 @@ def load_mesh(path: str | os.PathLike[str], *, max_bytes: int | None = None) -> 
     return parse_mesh(p.read_bytes(), p.suffix, name=str(p), folder=p.parent)
 
 
-def _format_off(mesh: Mesh) -> str:
-    out = io.StringIO()
-    out.write(f"OFF\n{mesh.n_vertices} {mesh.n_faces} 0\n")
-    np.savetxt(out, mesh.vertices, fmt="%.17g")
-    np.savetxt(out, np.column_stack([np.full(mesh.n_faces, 3), mesh.faces]), fmt="%d")
-    return out.getvalue()
+def off_bytes(mesh: Mesh) -> bytes:
+    """The mesh as an OFF file whose coordinates read back bit for bit.
+
+    Each float is written as Python's shortest round-trip ``repr``: twice as fast as ``%.17g`` through
+    ``np.savetxt`` and about 30 % smaller, which matters because writing masters dominates stimulus generation.
+    """
+    v = "\n".join(f"{a!r} {b!r} {c!r}" for a, b, c in mesh.vertices.tolist())
+    f = "\n".join(f"3 {a} {b} {c}" for a, b, c in mesh.faces.tolist())
+    return f"OFF\n{mesh.n_vertices} {mesh.n_faces} 0\n{v}\n{f}\n".encode("ascii")
 
 
-def _format_obj(mesh: Mesh) -> str:
-    out = io.StringIO()
-    np.savetxt(out, mesh.vertices, fmt="v %.17g %.17g %.17g")
-    np.savetxt(out, mesh.faces + 1, fmt="f %d %d %d")
-    return out.getvalue()
+def obj_bytes(mesh: Mesh) -> bytes:
+    """The mesh as an OBJ file (1-based indices), float64-exact like :func:`off_bytes`."""
+    v = "\n".join(f"v {a!r} {b!r} {c!r}" for a, b, c in mesh.vertices.tolist())
+    f = "\n".join(f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.faces.tolist())
+    return f"{v}\n{f}\n".encode("ascii")
 
 
 def save_mesh(mesh: Mesh, path: str | os.PathLike[str]) -> Path:
     """Write ``mesh`` to ``path``; the format follows the extension.
 
-    OFF and OBJ are float64-exact (``%.17g``), the right choice for master copies; PLY and STL go through
-    trimesh; GLB through :func:`meshstudy.geometry.gltf.to_glb` (float32, for the viewer).
+    OFF and OBJ are float64-exact (shortest round-trip floats), the right choice for master copies; PLY and
+    STL go through trimesh; GLB through :func:`meshstudy.geometry.gltf.to_glb` (float32, for the viewer).
     """
     p = Path(path)
     ext = p.suffix.lower()
     if ext == ".off":
-        p.write_text(_format_off(mesh))
+        p.write_bytes(off_bytes(mesh))
     elif ext == ".obj":
-        p.write_text(_format_obj(mesh))
+        p.write_bytes(obj_bytes(mesh))
     elif ext == ".glb":
         from meshstudy.geometry.gltf import to_glb
 

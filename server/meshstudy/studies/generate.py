@@ -37,7 +37,7 @@ from meshstudy import __version__
 from meshstudy.errors import ConfigError, MeshstudyError
 from meshstudy.geometry.conformity import conformity_problem
 from meshstudy.geometry.gltf import to_glb
-from meshstudy.geometry.io import load_mesh
+from meshstudy.geometry.io import load_mesh, off_bytes
 from meshstudy.geometry.mesh import Mesh
 from meshstudy.studies.config import StudyConfig, load_study_config
 from meshstudy.studies.manifest import (
@@ -456,15 +456,6 @@ def _run_job(job: _Job) -> StimulusRecord:
         "metrics": _score(job, mesh.vertices),
     }
     return StimulusRecord.model_validate(record)
-
-
-def off_bytes(mesh: Mesh) -> bytes:
-    """The mesh as an OFF file whose coordinates read back bit for bit: each float is written as Python's
-    shortest round-trip ``repr``. Twice as fast as ``%.17g`` through ``np.savetxt`` and about 30 % smaller,
-    which matters here: writing the masters is the largest part of a generation run."""
-    v = "\n".join(f"{a!r} {b!r} {c!r}" for a, b, c in mesh.vertices.tolist())
-    f = "\n".join(f"3 {a} {b} {c}" for a, b, c in mesh.faces.tolist())
-    return f"OFF\n{mesh.n_vertices} {mesh.n_faces} 0\n{v}\n{f}\n".encode("ascii")
 
 
 def _vertices(job: _Job) -> np.ndarray:
