@@ -251,3 +251,13 @@ def test_quality_flags_in_session_list(client: TestClient, db: Database, tmp_pat
         assert rate(client, sid, h, t["id"], body).status_code == 201
     listed = client.get("/api/admin/studies/demo/sessions", headers=admin_headers()).json()
     assert listed[0]["quality"] == {"gold_rated": 1, "gold_failed": 1, "too_fast": 1, "hidden_reference_max": 1}
+
+
+def test_balanced_subsets_through_the_api(client: TestClient, db: Database, tmp_path: Path) -> None:
+    make_study(db, tmp_path, variants=5, order={"subset_size": 4}, quality={"hidden_reference_per_model": 0})
+    for _ in range(5):  # 5 sessions x 4 = 20 assignments over 10 stimuli: 2 each
+        sid, h = start(client)
+        assert client.get(f"/api/sessions/{sid}", headers=h).json()["progress"]["total"] == 4
+    assigned = [s["assigned"] for s in client.get("/api/admin/studies/demo/progress",
+                                                  headers=admin_headers()).json()["stimuli"] if not s["is_reference"]]
+    assert sorted(assigned) == [2] * 10

@@ -64,10 +64,13 @@ def start_session(
             study = get_open_study(s, study_id)
             cfg = parsed_config(study)
             cands = study_candidates(s, cfg)
-            votes = dict(s.execute(
-                select(Trial.stimulus_id, func.count()).join(ParticipantSession)
-                .where(ParticipantSession.study_id == study_id, Trial.phase == "trial").group_by(Trial.stimulus_id)
-            ).all())
+            votes: dict[int, int] = {}
+            if cfg.order.subset_size is not None:  # assignments so far, for the balanced subset
+                votes = dict(s.execute(
+                    select(Trial.stimulus_id, func.count()).join(ParticipantSession)
+                    .where(ParticipantSession.study_id == study_id, Trial.phase == "trial")
+                    .group_by(Trial.stimulus_id)
+                ).all())
             seed = secrets.randbelow(2**31)
             playlist = build_playlist(trials=cands.trials, always=cands.always, practice=cands.practice,
                                       order=cfg.order, method=cfg.method, session_seed=seed, votes=votes)
