@@ -366,13 +366,17 @@ def test_loading_indicator_until_both_meshes_are_in_then_the_clock_starts(page: 
     page.route("**/api/stimuli/*", lambda route: route.abort())
     settled = ("document.getElementById('stage').dataset.rendered "
                "|| document.getElementById('next-hint').textContent.includes('Could not load')")
-    rate_current(page, 5)
-    page.wait_for_function(settled)
-    if page.get_attribute("#stage", "data-rendered"):  # that pair was prefetched before the network broke
+    for _ in range(6):  # pairs fetched before the network broke (prefetch, training, practice) still show
         rate_current(page, 5)
         page.wait_for_function(settled)
+        if not page.get_attribute("#stage", "data-rendered"):
+            break
     stuck = int(page.evaluate("document.body.dataset.trialId"))
-    assert page.is_visible("#stage-loading")
+    state = page.evaluate("""({screen: document.body.dataset.screen,
+        hint: document.getElementById('next-hint').textContent,
+        rendered: document.getElementById('stage').dataset.rendered, trial: document.body.dataset.trialId,
+        loading: !document.getElementById('stage-loading').hidden})""")
+    assert state["loading"], state
     assert page.get_attribute("#stage", "data-rendered") == ""
     assert page.is_disabled("#next-button")
     assert "Could not load the shapes" in page.inner_text("#next-hint")

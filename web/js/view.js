@@ -156,6 +156,7 @@ export class StudyView {
    */
   prepareViewing(o) {
     const training = o.mode === 'training';
+    this.stage.dataset.rendered = ''; // the viewer sets it again once this pair is on screen
     $('progress-label').textContent = o.progressLabel;
     const bar = /** @type {HTMLProgressElement} */ ($('progress'));
     bar.value = o.progressValue;
