@@ -117,8 +117,12 @@ def serve(settings: Any, configs: list[Path], *, progress: bool) -> int:
             print("meshstudy: researcher token: the one in MESHSTUDY_RESEARCHER_TOKEN")
         sys.stdout.flush()
         app = create_app(settings, db=db)
-        # access_log off: uvicorn's access log would write participants' IP addresses to the log
-        uvicorn.run(app, host=settings.host, port=settings.port, access_log=False, log_level="warning")
+        # access_log off: uvicorn's access log would write participants' IP addresses to the log.
+        # loop="asyncio", not uvloop: at saturation uvloop serves connections unfairly. Measured with wrk, 50
+        # connections, a bare 0.8 ms endpoint: the same ~1,000 req/s, but p99 620 ms with uvloop and 60 ms with
+        # asyncio's loop (benchmarks/bench_load.py shows the same on the rating endpoint).
+        uvicorn.run(app, host=settings.host, port=settings.port, access_log=False, log_level="warning",
+                    loop="asyncio")
     finally:
         db.dispose()
     return 0
