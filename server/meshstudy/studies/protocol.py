@@ -252,7 +252,8 @@ class Rendering(_Strict):
     background: str = Field(default="#000000", pattern=_COLOR_PATTERN)
     material: Material = Field(default_factory=Material)
     light: Light = Field(default_factory=Light)
-    ambient_intensity: float = Field(default=0.15, ge=0)
+    # The paper lit its models with one white point light and nothing else; ambient light is opt-in.
+    ambient_intensity: float = Field(default=0.0, ge=0)
     initial_view: InitialView = Field(default_factory=InitialView)
     zoom: Zoom = Field(default_factory=Zoom)
     pan: bool = False
