@@ -223,6 +223,8 @@ class Light(_Strict):
     type: Literal["point", "directional"] = "point"
     color: str = Field(default="#ffffff", pattern=_COLOR_PATTERN)
     intensity: float = Field(default=1.0, ge=0)
+    # In bounding-sphere radii: in camera space when attached to the camera (a headlight that follows the view),
+    # else around the sphere's centre in model space.
     position: tuple[float, float, float] = (1.0, 1.0, 2.0)
     attached_to_camera: bool = True
 
