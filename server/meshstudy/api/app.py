@@ -12,8 +12,10 @@ from meshstudy import __version__
 from meshstudy.api import admin, errors, pages, participant, stimuli
 from meshstudy.db.engine import Database
 from meshstudy.db.migrate import is_up_to_date, upgrade
+from meshstudy.db.pg_async import open_async_pool
 from meshstudy.errors import ConfigError
 from meshstudy.services import studies
+from meshstudy.services.ratings_pg import PostgresRatings
 from meshstudy.settings import Settings
 
 
@@ -44,16 +46,25 @@ def create_app(settings: Settings, *, db: Database | None = None) -> FastAPI:
         studies.parsed_config(study)  # warm the config cache (and its imports) before the first participant
 
     @asynccontextmanager
-    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         anyio.to_thread.current_default_thread_limiter().total_tokens = settings.threadpool_size
-        yield
-        if db is None:
-            database.dispose()
+        if not database.is_sqlite:  # opened here: its connections belong to the loop that serves requests
+            app.state.pg_ratings = PostgresRatings(await open_async_pool(database.engine.url,
+                                                                         size=settings.db_pool_size))
+        try:
+            yield
+        finally:
+            if app.state.pg_ratings is not None:
+                await app.state.pg_ratings.close()
+                app.state.pg_ratings = None
+            if db is None:
+                database.dispose()
 
     app = FastAPI(title="meshstudy", version=__version__, lifespan=lifespan,
                   description="Perception studies of small visual differences between 3D meshes.")
     app.state.settings = settings
     app.state.db = database
+    app.state.pg_ratings = None  # the one-statement rating path, on PostgreSQL once the app has started
     errors.install(app)
     app.include_router(participant.router)
     app.include_router(stimuli.router)

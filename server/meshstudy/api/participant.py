@@ -9,7 +9,7 @@ from typing import Any
 
 from fastapi import APIRouter, Response, status
 
-from meshstudy.api.deps import DbDep, ParticipantDep, run_db
+from meshstudy.api.deps import Credentials, DbDep, ParticipantDep, PgRatingsDep, run_db
 from meshstudy.api.schemas import (
     DbId,
     QuestionnaireIn,
@@ -50,11 +50,19 @@ def get_session(auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
             status_code=status.HTTP_201_CREATED,
             responses={200: {"model": RatingOut, "description": "the same rating again: nothing new stored"},
                        409: {"description": "the rating id was used with another payload, or the trial is rated"}})
-async def put_rating(trial_id: DbId, body: RatingIn, auth: ParticipantDep, db: DbDep, response: Response) -> RatingOut:
-    # async + run_db: inline on SQLite, thread pool on PostgreSQL (the hot path; every other route is a sync def)
+async def put_rating(session_id: str, trial_id: DbId, body: RatingIn, db: DbDep, credentials: Credentials,
+                     pg_ratings: PgRatingsDep, response: Response) -> RatingOut:
+    # The hot path, async: on PostgreSQL a new rating of a known session is one statement on the event loop
+    # (services/ratings_pg.py); everything else, and SQLite always, takes the general path through run_db.
     rating = ratings.RatingInput(body.rating_id, body.score, body.response_time_ms,
                                  None if body.interaction is None else body.interaction.model_dump(mode="json"))
-    result = await run_db(db, ratings.submit_rating, db, auth, trial_id, rating)
+    token = None if credentials is None else credentials.credentials
+    result = None if pg_ratings is None else await pg_ratings.submit(session_id, token, trial_id, rating)
+    if result is None:
+        auth = await run_db(db, sessions.authenticate, db, session_id, token)
+        if pg_ratings is not None:
+            pg_ratings.remember(auth)
+        result = await run_db(db, ratings.submit_rating, db, auth, trial_id, rating)
     if not result.created:
         response.status_code = status.HTTP_200_OK
     return RatingOut(rating_id=result.rating_id, trial_id=result.trial_id, score=result.score, stored=result.created)

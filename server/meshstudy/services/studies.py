@@ -64,6 +64,11 @@ def parsed_config(study: Study) -> StudyConfig:
     return cached
 
 
+def cached_config(sha: str) -> StudyConfig | None:
+    """The parsed config of this hash if this process has parsed it already (no database access)."""
+    return _config_cache.get(sha)
+
+
 def config_by_sha(db: Database, study_id: str, sha: str) -> StudyConfig:
     cached = _config_cache.get(sha)
     if cached is not None:
