@@ -9,6 +9,7 @@ local SQLite database in ./meshstudy-data.
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from pathlib import Path
 from typing import Any
@@ -117,6 +118,11 @@ def serve(settings: Any, configs: list[Path], *, progress: bool) -> int:
             print("meshstudy: researcher token: the one in MESHSTUDY_RESEARCHER_TOKEN")
         sys.stdout.flush()
         app = create_app(settings, db=db)
+        # Everything loaded so far (numpy, scipy, trimesh, the app, the configs) lives as long as the process:
+        # take it out of the cyclic collector's full passes. Without this, each full pass walked the whole heap
+        # and stalled every request for 70-145 ms, which made the p99 of the rating benchmark.
+        gc.collect()
+        gc.freeze()
         # access_log off: uvicorn's access log would write participants' IP addresses to the log.
         # loop="asyncio", not uvloop: at saturation uvloop serves connections unfairly. Measured with wrk, 50
         # connections, a bare 0.8 ms endpoint: the same ~1,000 req/s, but p99 620 ms with uvloop and 60 ms with
