@@ -5,12 +5,14 @@ For each database (a SQLite file; PostgreSQL when a URL is given), in the same r
 1. the ceiling of the stack: ``GET /api/health`` (no database, no auth);
 2. the real endpoint: ``PUT /api/sessions/{id}/trials/{trial}/rating`` with a participant token, a unique
    rating id per request and a trial nobody rated yet (benchmarks/load/rating.lua), i.e. token check, trial
-   lookup, idempotency check, insert and commit;
+   lookup, idempotency check, insert and commit. At any moment the connections rate trials of different
+   participants (``--order participants``), as in a study, where each participant rates one trial at a time;
 
 and prints requests/s, p50 / p99 latency, errors, the ratio rating/ceiling, and the ratings lost (acknowledged
 with 2xx by the server but absent from the database afterwards: must be 0).
 
     .venv/bin/python benchmarks/bench_load.py [--duration 30] [--connections 50]
+        [--order participants|one-session]
         [--postgres-url postgresql+psycopg://...]   (default: $MESHSTUDY_TEST_POSTGRES_URL, else skipped)
 
 Targets (issue 4): >= 600 ratings/s, p99 < 100 ms, no errors, 0 lost. Bounded: each wrk run lasts
@@ -58,7 +60,7 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def prepare(url: str, workdir: Path, n_trials: int) -> Path:
+def prepare(url: str, workdir: Path, n_trials: int, order: str = "participants") -> Path:
     """A study with 2 x 50 variants and enough sessions for ``n_trials`` unrated trials; returns the trials file."""
     import numpy as np
 
@@ -84,7 +86,7 @@ def prepare(url: str, workdir: Path, n_trials: int) -> Path:
         cands = study_candidates(s, parsed_config(s.get_one(Study, "bench")))
     per_session = cands.trials + cands.always
     n_sessions = n_trials // len(per_session) + 1
-    lines = []
+    lines: list[list[str]] = []
     with db.write() as s:
         now = utcnow()
         for _ in range(n_sessions):
@@ -97,10 +99,18 @@ def prepare(url: str, workdir: Path, n_trials: int) -> Path:
                 {"session_id": sid, "position": i, "phase": "trial", "kind": c.kind, "repetition": 0,
                  "stimulus_id": c.stimulus_id, "reference_id": c.reference_id, "reference_side": "left"}
                 for i, c in enumerate(per_session)]).scalars().all()
-            lines.extend(f"{sid} {token} {tid}" for tid in ids)
+            lines.append([f"{sid} {token} {tid}" for tid in ids])
     db.dispose()
+    # "participants": round robin over the sessions, so the connections at any moment rate different
+    # participants' trials, as 50 participants would (each rates one trial at a time). "one-session": session
+    # after session, so all connections rate trials of the same participant at once (no real participant does;
+    # on PostgreSQL they then queue on that session's row lock).
+    if order == "participants":
+        ordered = [line for k in range(len(per_session)) for session in lines for line in session[k:k + 1]]
+    else:
+        ordered = [line for session in lines for line in session]
     path = workdir / "trials.txt"
-    path.write_text("\n".join(lines) + "\n")
+    path.write_text("\n".join(ordered) + "\n")
     return path
 
 
@@ -160,7 +170,7 @@ def bench(label: str, url: str, args: argparse.Namespace) -> dict[str, Any]:
     workdir = Path(tempfile.mkdtemp(prefix=f"bench-load-{label}-"))
     try:
         t0 = time.perf_counter()
-        trials = prepare(url, workdir, n_trials=args.duration * args.max_rps)
+        trials = prepare(url, workdir, n_trials=args.duration * args.max_rps, order=args.order)
         setup_s = time.perf_counter() - t0
         proc, base = start_server(url, workdir)
         try:
@@ -223,6 +233,9 @@ def main() -> int:
     p.add_argument("--max-rps", type=int, default=2000, help="trials prepared per second of run (default 2000)")
     p.add_argument("--postgres-url", default=os.environ.get("MESHSTUDY_TEST_POSTGRES_URL"))
     p.add_argument("--skip-sqlite", action="store_true")
+    p.add_argument("--order", choices=["participants", "one-session"], default="participants",
+                   help="which trials the connections rate at once: different participants' (default, as in a "
+                        "real study) or one participant's")
     p.add_argument("--sqlite-synchronous", default="NORMAL,FULL",
                    help="comma-separated PRAGMA synchronous levels to measure on SQLite (default NORMAL,FULL)")
     p.add_argument("--raw", action="store_true", help="also print wrk's own output")
