@@ -166,6 +166,12 @@ def run_wrk(base: str, path: str, *, duration: int, connections: int, threads: i
     return res
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far (Linux /proc), to report server CPU per request."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def bench(label: str, url: str, args: argparse.Namespace) -> dict[str, Any]:
     workdir = Path(tempfile.mkdtemp(prefix=f"bench-load-{label}-"))
     try:
@@ -174,10 +180,15 @@ def bench(label: str, url: str, args: argparse.Namespace) -> dict[str, Any]:
         setup_s = time.perf_counter() - t0
         proc, base = start_server(url, workdir)
         try:
+            cpu0 = cpu_seconds(proc.pid)
             ceiling = run_wrk(base, "/api/health", duration=args.duration, connections=args.connections,
                               threads=args.threads)
+            cpu1 = cpu_seconds(proc.pid)
             rating = run_wrk(base, "/", duration=args.duration, connections=args.connections, threads=args.threads,
                              script=LUA, env={"WRK_TRIALS": str(trials)})
+            cpu2 = cpu_seconds(proc.pid)
+            ceiling["cpu_ms"] = 1e3 * (cpu1 - cpu0) / max(1, ceiling["requests"])
+            rating["cpu_ms"] = 1e3 * (cpu2 - cpu1) / max(1, rating["requests"])
         finally:
             proc.terminate()
             proc.wait(timeout=20)
@@ -212,9 +223,10 @@ def report(r: dict[str, Any], raw: bool = False) -> None:
     c, q = r["ceiling"], r["rating"]
     print(f"\n== {r['label']} (setup {r['setup_s']:.1f} s)")
     print(f"  ceiling GET /api/health : {c['rps']:8.0f} req/s  p50 {c['p50']:6.1f} ms  p99 {c['p99']:6.1f} ms  "
-          f"errors {c['errors']}")
+          f"errors {c['errors']}  server CPU {c['cpu_ms']:.2f} ms/req")
     print(f"  PUT rating              : {q['rps']:8.0f} req/s  p50 {q['p50']:6.1f} ms  p99 {q['p99']:6.1f} ms  "
-          f"errors {q['errors']}  (2xx {q.get('ok')}, 409 {q.get('conflicts')}, other {q.get('other')}, "
+          f"errors {q['errors']}  server CPU {q['cpu_ms']:.2f} ms/req\n"
+          f"                            (2xx {q.get('ok')}, 409 {q.get('conflicts')}, other {q.get('other')}, "
           f"trials exhausted {q.get('exhausted')})")
     print(f"  ratio rating / ceiling  : {q['rps'] / c['rps']:.2f}")
     print(f"  ratings acknowledged {q.get('ok')}, stored {r['stored']}, lost {r['lost']}, "

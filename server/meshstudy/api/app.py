@@ -15,7 +15,7 @@ from meshstudy.db.migrate import is_up_to_date, upgrade
 from meshstudy.db.pg_async import open_async_pool
 from meshstudy.errors import ConfigError
 from meshstudy.services import studies
-from meshstudy.services.ratings_pg import PostgresRatings
+from meshstudy.services.ratings_fast import PostgresFastRatings, SqliteFastRatings
 from meshstudy.settings import Settings
 
 
@@ -48,15 +48,16 @@ def create_app(settings: Settings, *, db: Database | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         anyio.to_thread.current_default_thread_limiter().total_tokens = settings.threadpool_size
-        if not database.is_sqlite:  # opened here: its connections belong to the loop that serves requests
-            app.state.pg_ratings = PostgresRatings(await open_async_pool(database.engine.url,
-                                                                         size=settings.db_pool_size))
+        # opened here: on PostgreSQL its connections belong to the loop that serves the requests
+        app.state.fast_ratings = (
+            SqliteFastRatings(database) if database.is_sqlite
+            else PostgresFastRatings(await open_async_pool(database.engine.url, size=settings.db_pool_size))
+        )
         try:
             yield
         finally:
-            if app.state.pg_ratings is not None:
-                await app.state.pg_ratings.close()
-                app.state.pg_ratings = None
+            await app.state.fast_ratings.close()
+            app.state.fast_ratings = None
             if db is None:
                 database.dispose()
 
@@ -64,7 +65,7 @@ def create_app(settings: Settings, *, db: Database | None = None) -> FastAPI:
                   description="Perception studies of small visual differences between 3D meshes.")
     app.state.settings = settings
     app.state.db = database
-    app.state.pg_ratings = None  # the one-statement rating path, on PostgreSQL once the app has started
+    app.state.fast_ratings = None  # the rating hot path's common case, once the app has started (lifespan)
     errors.install(app)
     app.include_router(participant.router)
     app.include_router(stimuli.router)

@@ -12,7 +12,7 @@ from starlette.concurrency import run_in_threadpool
 
 from meshstudy.db.engine import Database
 from meshstudy.services.errors import UnauthorizedError
-from meshstudy.services.ratings_pg import PostgresRatings
+from meshstudy.services.ratings_fast import FastRatings
 from meshstudy.services.sessions import AuthSession, authenticate
 from meshstudy.settings import Settings
 
@@ -31,15 +31,15 @@ async def get_settings(request: Request) -> Settings:
     return settings
 
 
-async def get_pg_ratings(request: Request) -> PostgresRatings | None:
-    """The one-statement rating path (PostgreSQL, once the app has started); ``None`` on SQLite."""
-    pg_ratings: PostgresRatings | None = request.app.state.pg_ratings
-    return pg_ratings
+async def get_fast_ratings(request: Request) -> FastRatings | None:
+    """The rating hot path's common case (services/ratings_fast.py); ``None`` before the app has started."""
+    fast: FastRatings | None = request.app.state.fast_ratings
+    return fast
 
 
 DbDep = Annotated[Database, Depends(get_db)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
-PgRatingsDep = Annotated[PostgresRatings | None, Depends(get_pg_ratings)]
+FastRatingsDep = Annotated[FastRatings | None, Depends(get_fast_ratings)]
 
 
 async def run_db(db: Database, func: Callable[..., T], *args: Any) -> T:

@@ -9,7 +9,7 @@ from typing import Any
 
 from fastapi import APIRouter, Response, status
 
-from meshstudy.api.deps import Credentials, DbDep, ParticipantDep, PgRatingsDep, run_db
+from meshstudy.api.deps import Credentials, DbDep, FastRatingsDep, ParticipantDep, run_db
 from meshstudy.api.schemas import (
     DbId,
     QuestionnaireIn,
@@ -51,17 +51,17 @@ def get_session(auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
             responses={200: {"model": RatingOut, "description": "the same rating again: nothing new stored"},
                        409: {"description": "the rating id was used with another payload, or the trial is rated"}})
 async def put_rating(session_id: str, trial_id: DbId, body: RatingIn, db: DbDep, credentials: Credentials,
-                     pg_ratings: PgRatingsDep, response: Response) -> RatingOut:
-    # The hot path, async: on PostgreSQL a new rating of a known session is one statement on the event loop
-    # (services/ratings_pg.py); everything else, and SQLite always, takes the general path through run_db.
+                     fast: FastRatingsDep, response: Response) -> RatingOut:
+    # The hot path, async: a new rating is stored in one round of statements (services/ratings_fast.py);
+    # everything else (resends, conflicts, errors) takes the general path through run_db, which decides it.
     rating = ratings.RatingInput(body.rating_id, body.score, body.response_time_ms,
                                  None if body.interaction is None else body.interaction.model_dump(mode="json"))
     token = None if credentials is None else credentials.credentials
-    result = None if pg_ratings is None else await pg_ratings.submit(session_id, token, trial_id, rating)
+    result = None if fast is None else await fast.submit(session_id, token, trial_id, rating)
     if result is None:
         auth = await run_db(db, sessions.authenticate, db, session_id, token)
-        if pg_ratings is not None:
-            pg_ratings.remember(auth)
+        if fast is not None:
+            fast.remember(auth)
         result = await run_db(db, ratings.submit_rating, db, auth, trial_id, rating)
     if not result.created:
         response.status_code = status.HTTP_200_OK

@@ -143,6 +143,11 @@ class Database:
         with self._write_lock, self._write_engine.begin() as conn:
             yield conn
 
+    @property
+    def write_lock(self) -> contextlib.AbstractContextManager[Any]:
+        """The lock every write transaction of this process holds (SQLite; a no-op on PostgreSQL)."""
+        return self._write_lock
+
     def dispose(self) -> None:
         self._stop.set()
         if self._checkpointer is not None:

@@ -1,14 +1,14 @@
-"""The one-statement rating path on PostgreSQL (services/ratings_pg.py) stores exactly what the general path does.
+"""The fast rating path (services/ratings_fast.py) stores exactly what the general path does, on both databases.
 
 The fast path may only ever answer "stored"; every other case must reach the general path and get its answer.
 These tests prove the fast path is taken (the general path is made to fail), that both paths store the same
-rows, and that resends, conflicts, wrong tokens, deleted sessions, a changed config and lost connections all
-still get the general path's answers. PostgreSQL only: on SQLite there is one path (tests/api/test_participant_flow).
+values (down to the JSON text and the datetime format), and that resends, conflicts, wrong tokens, deleted
+sessions, a changed config and lost connections all still get the general path's answers.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import re
 from pathlib import Path
 from typing import Any
 
@@ -18,31 +18,25 @@ from sqlalchemy import select, text, update
 
 from meshstudy.api.app import create_app
 from meshstudy.db.engine import Database
-from meshstudy.db.migrate import upgrade
 from meshstudy.db.models import ParticipantSession, Rating, Study
 from meshstudy.services import ratings, sessions
 from meshstudy.services.ratings import RatingInput, payload_sha256
 from meshstudy.settings import Settings
 from tests.api._client import TestClient
 from tests.api.conftest import RESEARCHER, admin_headers, rate, rating_body, start
-from tests.db.factories import make_study, reset_postgres
-
-pytestmark = pytest.mark.postgres
+from tests.db.factories import db, db_url, make_study, postgres_base_url  # noqa: F401  (fixtures)
 
 
 @pytest.fixture
-def pg(postgres_base_url: str) -> Iterator[Database]:
-    reset_postgres(postgres_base_url)
-    database = Database.from_url(postgres_base_url)
-    upgrade(database.engine)
-    yield database
-    database.dispose()
+def pg(db: Database) -> Database:  # noqa: F811
+    """The database of the test: a SQLite file, then PostgreSQL (the name is historical: both run)."""
+    return db
 
 
-def _client(db: Database, tmp_path: Path) -> TestClient:
-    url = db.engine.url.render_as_string(hide_password=False)
+def _client(database: Database, tmp_path: Path) -> TestClient:
+    url = database.engine.url.render_as_string(hide_password=False)
     settings = Settings(database_url=url, researcher_token=SecretStr(RESEARCHER), data_dir=tmp_path / "data")
-    return TestClient(create_app(settings, db=db))
+    return TestClient(create_app(settings, db=database))
 
 
 @pytest.fixture
@@ -60,16 +54,16 @@ def general_path_fails(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     return calls
 
 
-def _rows(db: Database, session_id: str) -> list[dict[str, Any]]:
-    with db.read() as s:
+def _rows(database: Database, session_id: str) -> list[dict[str, Any]]:
+    with database.read() as s:
         return [dict(r._mapping) for r in s.execute(
             select(Rating.trial_id, Rating.client_id, Rating.score, Rating.response_time_ms, Rating.interaction,
                    Rating.payload_sha256, Rating.created_at).where(Rating.session_id == session_id)
             .order_by(Rating.trial_id))]
 
 
-def _session(db: Database, session_id: str) -> ParticipantSession:
-    with db.read() as s:
+def _session(database: Database, session_id: str) -> ParticipantSession:
+    with database.read() as s:
         return s.get_one(ParticipantSession, session_id)
 
 
@@ -77,7 +71,7 @@ def test_new_ratings_take_one_statement_and_complete_the_session(pg: Database, t
                                                                  general_path_fails: list[str]) -> None:
     make_study(pg, tmp_path, phases={"questionnaire": []})  # no questionnaire: the last rating completes
     with _client(pg, tmp_path) as client:
-        assert client.app.state.pg_ratings is not None  # type: ignore[attr-defined]
+        assert client.app.state.fast_ratings is not None  # type: ignore[attr-defined]
         sid, h = start(client)
         trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
         bodies = {}
@@ -117,19 +111,25 @@ def test_both_paths_store_the_same_rows(pg: Database, tmp_path: Path) -> None:
     with _client(pg, tmp_path) as client:
         sid_fast, h_fast = start(client)
         sid_general, h_general = start(client)
-        pg_ratings = client.app.state.pg_ratings  # type: ignore[attr-defined]
+        fast_ratings = client.app.state.fast_ratings  # type: ignore[attr-defined]
         for sid, h, fast in ((sid_fast, h_fast, True), (sid_general, h_general, False)):
-            client.app.state.pg_ratings = pg_ratings if fast else None  # type: ignore[attr-defined]
+            client.app.state.fast_ratings = fast_ratings if fast else None  # type: ignore[attr-defined]
             for k, t in enumerate(client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]):
                 body = rating_body(k % 11, rating_id=f"{'fast' if fast else 'general'}-{k:04d}")
                 assert rate(client, sid, h, t["id"], body).status_code == 201
-        client.app.state.pg_ratings = pg_ratings  # type: ignore[attr-defined]  (closed by the lifespan)
+        client.app.state.fast_ratings = fast_ratings  # type: ignore[attr-defined]  (closed by the lifespan)
 
     def comparable(sid: str) -> list[tuple[Any, ...]]:
-        return [(r["client_id"].split("-")[1], r["score"], r["response_time_ms"], r["interaction"])
-                for r in _rows(pg, sid)]
+        # as stored: the JSON text and the datetime's text form (digit runs masked: PostgreSQL drops trailing
+        # zeros of the microseconds), not only what they decode to
+        with pg.engine.connect() as conn:
+            rows = conn.execute(text(
+                "SELECT client_id, score, response_time_ms, payload_sha256 IS NOT NULL, CAST(interaction AS TEXT), "
+                "CAST(created_at AS TEXT) FROM rating WHERE session_id = :sid ORDER BY trial_id"), {"sid": sid}).all()
+        return [(r[0].split("-")[1], r[1], r[2], r[3], r[4], re.sub(r"\d+", "d", r[5])) for r in rows]
 
-    assert comparable(sid_fast) == comparable(sid_general)
+    fast_rows, general_rows = comparable(sid_fast), comparable(sid_general)
+    assert len(fast_rows) == 8 and fast_rows == general_rows
     fast, general = _session(pg, sid_fast), _session(pg, sid_general)
     for column in ("n_rated", "n_trials", "status", "questionnaire_done"):
         assert getattr(fast, column) == getattr(general, column), column
@@ -196,6 +196,8 @@ def test_a_config_changed_by_another_process_is_noticed(pg: Database, tmp_path: 
 
 def test_connections_the_server_closed_are_replaced(pg: Database, tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    if pg.is_sqlite:
+        pytest.skip("PostgreSQL only: a SQLite connection is a file handle no server can close")
     make_study(pg, tmp_path)
     with _client(pg, tmp_path) as client:
         sid, h = start(client)
