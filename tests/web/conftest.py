@@ -11,7 +11,7 @@ from __future__ import annotations
 import contextlib
 import shutil
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from typing import Any, ClassVar
@@ -170,8 +170,9 @@ class LiveServer:
 
 
 @contextlib.contextmanager
-def run_live_server(tmp: Path) -> Iterator[LiveServer]:
-    """Start `meshstudy serve` of the test demo config in ``tmp``; stop it on exit (also outside pytest)."""
+def run_live_server(tmp: Path, extra_configs: Sequence[dict[str, Any]] = ()) -> Iterator[LiveServer]:
+    """Start `meshstudy serve` of the test demo config in ``tmp``; stop it on exit (also outside pytest).
+    ``extra_configs``: more study configs (dicts, as the YAML would be) served beside the demo."""
     import os
     import subprocess
     import sys
@@ -186,12 +187,16 @@ def run_live_server(tmp: Path) -> Iterator[LiveServer]:
     config = demo_config_for_tests(port)
     cfg_path = tmp / "demo.yaml"
     cfg_path.write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
+    extra_paths = []
+    for extra in extra_configs:
+        extra_paths.append(tmp / f"extra-{len(extra_paths)}.yaml")
+        extra_paths[-1].write_text(yaml.safe_dump(extra, sort_keys=False), encoding="utf-8")
     db_path = tmp / "study.sqlite"
     env = {**os.environ, "MESHSTUDY_RESEARCHER_TOKEN": RESEARCHER_TOKEN}
     log_path = tmp / "server.log"
     with log_path.open("w") as log:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "meshstudy", "serve", str(cfg_path), "--db", f"sqlite:///{db_path}",
+            [sys.executable, "-m", "meshstudy", "serve", str(cfg_path), *map(str, extra_paths), "--db", f"sqlite:///{db_path}",
              "--host", "127.0.0.1", "--port", str(port), "--data-dir", str(tmp / "data"), "--no-progress"],
             stdout=log, stderr=subprocess.STDOUT, env=env, cwd=tmp,
         )
