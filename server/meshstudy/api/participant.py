@@ -11,6 +11,7 @@ from fastapi import APIRouter, Response, status
 
 from meshstudy.api.deps import Credentials, DbDep, FastRatingsDep, ParticipantDep, run_db
 from meshstudy.api.schemas import (
+    UNPROCESSABLE,
     DbId,
     QuestionnaireIn,
     QuestionnaireOut,
@@ -49,7 +50,8 @@ def get_session(auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
 @router.put("/sessions/{session_id}/trials/{trial_id}/rating", response_model=RatingOut,
             status_code=status.HTTP_201_CREATED,
             responses={200: {"model": RatingOut, "description": "the same rating again: nothing new stored"},
-                       409: {"description": "the rating id was used with another payload, or the trial is rated"}})
+                       409: {"description": "the rating id was used with another payload, or the trial is rated"},
+                       **UNPROCESSABLE})
 async def put_rating(session_id: str, trial_id: DbId, body: RatingIn, db: DbDep, credentials: Credentials,
                      fast: FastRatingsDep, response: Response) -> RatingOut:
     # The hot path, async: a new rating is stored in one round of statements (services/ratings_fast.py);
@@ -68,6 +70,6 @@ async def put_rating(session_id: str, trial_id: DbId, body: RatingIn, db: DbDep,
     return RatingOut(rating_id=result.rating_id, trial_id=result.trial_id, score=result.score, stored=result.created)
 
 
-@router.put("/sessions/{session_id}/questionnaire", response_model=QuestionnaireOut)
+@router.put("/sessions/{session_id}/questionnaire", response_model=QuestionnaireOut, responses=UNPROCESSABLE)
 def put_questionnaire(body: QuestionnaireIn, auth: ParticipantDep, db: DbDep) -> dict[str, Any]:
     return sessions.submit_questionnaire(db, auth, body.answers)

@@ -16,6 +16,20 @@ NonNegInt = Annotated[StrictInt, Field(ge=0, le=10**9)]
 NonNegFloat = Annotated[float, Field(ge=0, le=1e9)]
 
 
+class Problem(BaseModel):
+    """An error: ``detail`` is one sentence saying what is wrong and how to fix it; a 422 from request
+    validation carries FastAPI's list of the fields at fault instead."""
+
+    detail: str | list[dict[str, Any]]
+
+
+# For routes whose 422 also comes from the services (a score outside the study's scale, a questionnaire answer
+# of the wrong kind), not only from FastAPI's validation: the OpenAPI schema must admit both bodies.
+UNPROCESSABLE: dict[int | str, dict[str, Any]] = {
+    422: {"model": Problem, "description": "the request is malformed, or a value is outside what the study allows"},
+}
+
+
 class _In(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
