@@ -47,7 +47,7 @@ export function logTicks(lo, hi) {
   const a = Math.floor(Math.log10(lo) + 1e-9);
   const b = Math.ceil(Math.log10(hi) - 1e-9);
   const out = [];
-  const fine = b - a < 2;
+  const fine = Math.log10(hi / lo) < 1.5;
   for (let k = a; k <= Math.max(b, a + 1); k++) {
     for (const m of fine ? [1, 2, 5] : [1]) {
       const v = Number((m * 10 ** k).toPrecision(12));
