@@ -452,6 +452,16 @@ def test_results_from_the_contract_render_sort_and_redraw(page: Page, server: Li
     pooled = next(r for r in corr_rows if r[0].startswith("ase") and r[1] == "all" and r[2] == "all")
     assert pooled[4] == "0.95 [0.85, 1.00]" and pooled[8] == "0.42"
     assert any(r[1] == "king" and r[2] == "noise" for r in corr_rows)
+    for group, keep in (("per-family", lambda c: c["family"] is not None),
+                        ("pooled", lambda c: c["model"] is None and c["family"] is None),
+                        ("per-model", lambda c: c["model"] is not None and c["family"] is None)):
+        page.select_option("#corr-group", group)
+        want = sorted((c["metric"], c["model"] or "all", c["family"] or "all") for c in fake["correlations"] if keep(c))
+        got = sorted(tuple(r) for r in page.eval_on_selector_all(
+            "#corr-table tbody tr", "rs => rs.map(r => [r.cells[0].firstChild.firstChild.textContent, "
+            "r.cells[1].textContent, r.cells[2].textContent])"))
+        assert got == want and page.inner_text("#corr-count") == f"{len(want)} of {len(fake['correlations'])} rows"
+    page.select_option("#corr-group", "all")
     assert column(page, "cmp-table", 8) == ["0.012"]
     assert column(page, "screening-table", 5) == ["rejected", "kept"]
     assert "P+Q 6" in column(page, "screening-table", 6)[0]

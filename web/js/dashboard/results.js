@@ -61,6 +61,19 @@ export function metricNames(r) {
   return Array.from(names);
 }
 
+/**
+ * Whether a correlation row belongs to the chosen rows of the table.
+ * @param {Correlation} c
+ * @param {string} group 'all' | 'pooled' | 'per-model' | 'per-family'
+ * @returns {boolean}
+ */
+export function correlationGroup(c, group) {
+  if (group === 'pooled') return c.model === null && c.family === null;
+  if (group === 'per-model') return c.model !== null && c.family === null;
+  if (group === 'per-family') return c.family !== null;
+  return true;
+}
+
 export class ResultsView {
   /** @param {import('./api.js').AdminClient} client */
   constructor(client) {
@@ -102,6 +115,7 @@ export class ResultsView {
         if (study) void this.load(study);
       });
     }
+    byId('corr-group').addEventListener('change', () => { if (this.data) this.renderCorrelations(); });
     for (const id of ['metric-select', 'colour-select', 'log-scale']) {
       byId(id).addEventListener('change', () => {
         if (!this.data) return;
@@ -276,12 +290,15 @@ export class ResultsView {
       this.corrTable = new SortableTable(table, columns, { key: 'metric', dir: 1 });
     }
     /** @type {Correlation[]} */
-    const rows = this.data.correlations;
+    const all = this.data.correlations;
+    const group = /** @type {HTMLSelectElement} */ (byId('corr-group')).value;
+    const rows = all.filter((c) => correlationGroup(c, group));
+    setText('corr-count', `${rows.length} of ${all.length} rows`);
     // pooled rows (model, family = all) first within a metric, as the paper's Table 2 before Table 1
     const ordered = rows.slice().sort((a, b) => (a.model === null ? 0 : 1) - (b.model === null ? 0 : 1)
       || (a.family === null ? 0 : 1) - (b.family === null ? 0 : 1));
     this.corrTable.setRows(ordered);
-    byId('corr-empty').hidden = rows.length > 0;
+    byId('corr-empty').hidden = all.length > 0;
   }
 
   renderComparisons() {
