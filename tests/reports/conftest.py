@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import pytest
 
@@ -15,7 +16,7 @@ from tests.reports.simulate import SimulatedStudy, simulate_study
 
 FAST = AnalysisOptions(n_resamples=200)
 FAMILIES = {"noise": 5, "watermark": 5}
-TWO_MODELS = {"models": ("king", "blob"), "families": FAMILIES, "metrics": ("ase", "ftar")}
+TWO_MODELS: dict[str, Any] = {"models": ("king", "blob"), "families": FAMILIES, "metrics": ("ase", "ftar")}
 HOSTILE_TITLE = '<script>alert("x")</script> & <img src=x onerror=alert(1)>'
 
 
@@ -34,6 +35,6 @@ def two_models(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Analysed]:
     url = f"sqlite:///{tmp / 'two.sqlite'}"
     database = Database.from_url(url)
     upgrade(database.engine)
-    sim = simulate_study(database, tmp, title=HOSTILE_TITLE, **TWO_MODELS)  # type: ignore[arg-type]
+    sim = simulate_study(database, tmp, title=HOSTILE_TITLE, **TWO_MODELS)
     yield Analysed(database, url, sim, analyse(database, "sim", FAST))
     database.dispose()

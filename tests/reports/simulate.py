@@ -50,7 +50,7 @@ def simulate_study(
     db: Database, tmp_path: Path, *, study_id: str = "sim", title: str | None = None,
     models: tuple[str, ...] = ("king", "blob"), families: dict[str, int] | None = None, observers: int = 30,
     planted: bool = True, practice: int = 2, gold: int = 1, noise_sd: float = 0.3, bias_sd: float = 0.15,
-    seed: int = 5,
+    seed: int = 3,
     metrics: tuple[str, ...] = ("ase", "rms", "ftar"), extra_metrics: int = 0,
 ) -> SimulatedStudy:
     """Store a study with ``models`` x (original + ``families[f]`` variants of each family f) and ratings of
@@ -58,6 +58,7 @@ def simulate_study(
     each stimulus once in the trial phase (the references as hidden references), ``practice`` practice trials
     (absurd scores, to prove they are left out) and ``gold`` gold trials."""
     rng = np.random.default_rng(seed)
+    metric_rng = np.random.default_rng(seed + 1000)  # its own stream: the choice of metrics leaves scores alone
     fams = families if families is not None else {"noise": 4, "watermark": 4}
     variants: list[dict[str, Any]] = []
     for fam, count in fams.items():
@@ -84,12 +85,12 @@ def simulate_study(
             ase_of[(model, variant)] = ase
             every: dict[str, tuple[str, float | None]] = {
                 "ase": ("1.0", ase),
-                "rms": ("1.0", ase * 0.01 + float(rng.normal(0, 0.002))),  # ASE plus noise
-                "ftar": ("1.0", float(rng.uniform(0, 1))),  # unrelated to the scores
+                "rms": ("1.0", ase * 0.01 + float(metric_rng.normal(0, 0.002))),  # ASE plus noise
+                "ftar": ("1.0", float(metric_rng.uniform(0, 1))),  # unrelated to the scores
             }
             values = {name: every[name] for name in metrics}
             for e in range(extra_metrics):
-                values[f"extra{e}"] = ("1.0", ase + float(rng.normal(0, 0.05 * (e + 1))))
+                values[f"extra{e}"] = ("1.0", ase + float(metric_rng.normal(0, 0.05 * (e + 1))))
             items.append(StimulusInput(
                 model=model, variant=variant, is_reference=vi == 0, glb_path=path,
                 glb_sha256=hashlib.sha256(glb).hexdigest(), family=fam, distortion=None if vi == 0 else "noise",

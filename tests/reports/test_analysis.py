@@ -24,7 +24,7 @@ def _used(sim, *, drop_planted: bool = True) -> list[tuple[str, int, str, str, i
 
 
 def test_mos_sd_ci_and_dmos_match_scipy_and_practice_is_left_out(db: Database, tmp_path: Path) -> None:
-    sim = simulate_study(db, tmp_path, **TWO_MODELS)  # type: ignore[arg-type]  (the data of two_models: cached)
+    sim = simulate_study(db, tmp_path, **TWO_MODELS)  # the data of two_models: cached bootstrap
     a = analyse(db, "sim", FAST)
     used = _used(sim)
     assert a.counts == {"observers": 31, "observers_rejected": 1, "ratings_used": len(used)}
@@ -33,7 +33,8 @@ def test_mos_sd_ci_and_dmos_match_scipy_and_practice_is_left_out(db: Database, t
         ref = sim.stimulus_ids[(st.model, "original")]
         scores = np.array([r[4] for r in used if r[1] == st.stimulus_id], dtype=float)
         assert st.n == len(scores) == 30
-        lo, hi = stats.t.interval(0.95, len(scores) - 1, loc=scores.mean(), scale=stats.sem(scores))
+        half = stats.t.ppf(0.975, len(scores) - 1) * stats.sem(scores)  # scipy's t.interval warns when sem is 0
+        lo, hi = scores.mean() - half, scores.mean() + half
         assert st.mos == pytest.approx(scores.mean(), abs=1e-12)
         assert st.sd == pytest.approx(scores.std(ddof=1), abs=1e-12)
         assert (st.ci_low, st.ci_high) == pytest.approx((lo, hi), abs=1e-9)
@@ -52,7 +53,7 @@ def test_mos_sd_ci_and_dmos_match_scipy_and_practice_is_left_out(db: Database, t
 def test_the_planted_observer_is_rejected_with_a_reason_and_none_keeps_everyone(two_models: Analysed) -> None:
     sim, a = two_models.sim, two_models.analysis
     rows = {r.session_id: r for r in a.screening}
-    assert len(rows) == 31
+    assert len(rows) == 31 and sim.planted is not None
     planted = rows[sim.planted]
     assert planted.rejected and planted.p > 0 and planted.q > 0
     assert "outside the BT.500 band" in planted.reason and "both sides" in planted.reason

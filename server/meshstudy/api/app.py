@@ -9,7 +9,7 @@ import anyio.to_thread
 from fastapi import FastAPI
 
 from meshstudy import __version__
-from meshstudy.api import admin, errors, pages, participant, stimuli
+from meshstudy.api import admin, errors, pages, participant, results, stimuli
 from meshstudy.db.engine import Database
 from meshstudy.db.migrate import is_up_to_date, upgrade
 from meshstudy.db.pg_async import open_async_pool
@@ -70,6 +70,7 @@ def create_app(settings: Settings, *, db: Database | None = None) -> FastAPI:
     app.include_router(participant.router)
     app.include_router(stimuli.router)
     app.include_router(admin.router)
+    app.include_router(results.router)
     app.include_router(pages.router)
 
     @app.get("/api/health", tags=["meta"])
