@@ -187,7 +187,7 @@ def run_live_server(tmp: Path, extra_configs: Sequence[dict[str, Any]] = ()) -> 
     config = demo_config_for_tests(port)
     cfg_path = tmp / "demo.yaml"
     cfg_path.write_text(yaml.safe_dump(config, sort_keys=False), encoding="utf-8")
-    extra_paths = []
+    extra_paths: list[Path] = []
     for extra in extra_configs:
         extra_paths.append(tmp / f"extra-{len(extra_paths)}.yaml")
         extra_paths[-1].write_text(yaml.safe_dump(extra, sort_keys=False), encoding="utf-8")

@@ -264,7 +264,12 @@ def test_right_token_shows_studies_and_progress_and_stays_out_of_urls_and_local_
         page: Page, server: LiveServer) -> None:
     urls: list[str] = []
     auth: dict[str, str | None] = {}
-    page.on("request", lambda r: (urls.append(r.url), auth.__setitem__(r.url, r.headers.get("authorization"))))
+
+    def seen(r: Request) -> None:
+        urls.append(r.url)
+        auth[r.url] = r.headers.get("authorization")
+
+    page.on("request", seen)
     route_results(page, server.base)
     sign_in(page, server.base)
     titles = column(page, "studies-table", 0)
@@ -319,7 +324,7 @@ def test_votes_chart_counts_and_sessions_follow_ratings_submitted_through_the_ap
     done, rated_done = participate(server.base, "demo", lambda t: 3, pid="pid-complete")
     partial, rated_partial = participate(server.base, "demo", lambda t: 5, limit=6, pid="pid-partial")
     after = api(server.base, "GET", "/api/admin/studies/demo/progress")
-    added = {}
+    added: dict[int, int] = {}
     for stim, _ in rated_done + rated_partial:
         added[stim] = added.get(stim, 0) + 1
     assert after["ratings"] == before["ratings"] + len(rated_done) + len(rated_partial) > before["ratings"]
