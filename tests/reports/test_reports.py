@@ -8,6 +8,7 @@ import json
 import math
 import re
 from html.parser import HTMLParser
+from pathlib import Path
 
 import pytest
 
@@ -20,6 +21,7 @@ from meshstudy.reports.tables import (
     correlations_csv,
     mos_csv,
     sureal_dataset,
+    sureal_json,
 )
 from tests.reports.conftest import HOSTILE_TITLE, Analysed
 
@@ -133,3 +135,18 @@ def test_sureal_dataset_has_every_raw_rating_in_its_format(two_models: Analysed)
     raw = [r for r in sim.ratings if r[2] == "trial" and r[3] != "gold"]
     assert n == len(raw)  # unscreened: the planted observer is in, for SUREAL's own observer model
     assert sim.planted in ds["dis_videos"][0]["os"]
+
+
+def test_sureal_itself_reads_the_dataset(two_models: Analysed, tmp_path: Path) -> None:
+    """Skipped unless Netflix's sureal is installed (it is not a dependency): its reader and MOS model."""
+    pytest.importorskip("sureal", reason="sureal is not installed (pip install sureal) to read the dataset back")
+    from sureal.dataset_reader import RawDatasetReader
+    from sureal.subjective_model import MosModel
+    from sureal.tools.misc import import_json_file
+
+    path = tmp_path / "sureal.json"
+    path.write_text(sureal_json(two_models.analysis), encoding="utf-8")
+    reader = RawDatasetReader(import_json_file(str(path)))
+    assert reader.num_observers == 31 and sum(reader.disvideo_is_refvideo) == 2
+    scores = MosModel(reader).run_modeling()["quality_scores"]
+    assert len(scores) == len(two_models.analysis.stimuli)
