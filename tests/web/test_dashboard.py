@@ -244,6 +244,15 @@ def token_leaks(page: Page, urls: list[str]) -> list[str]:
     return leaks
 
 
+@pytest.fixture(autouse=True)
+def no_script_errors(page: Page) -> Iterator[None]:
+    """Every test fails on an uncaught error in the page's scripts."""
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    yield
+    assert errors == []
+
+
 # ---------------------------------------------------------------------------------------------------------
 # Sign-in and the token.
 
@@ -351,6 +360,22 @@ def test_votes_chart_counts_and_sessions_follow_ratings_submitted_through_the_ap
     wait_updates(page, 2)
     assert page.evaluate(boxes) == first
     assert page.evaluate("document.scrollingElement.scrollWidth <= window.innerWidth")
+
+
+def test_votes_chart_draws_a_target_when_the_progress_has_one(page: Page, server: LiveServer) -> None:
+    route_results(page, server.base)
+
+    def with_target(route: Route) -> None:
+        body = route.fetch().json()
+        route.fulfill(json={**body, "target_votes": 30})
+
+    page.route("**/api/admin/studies/demo/progress", with_target)
+    sign_in(page, server.base)
+    line = page.locator("#votes-chart svg line.target[data-target='30']")
+    assert line.count() == 1
+    svg_max = float(page.get_attribute("#votes-chart svg", "data-max") or 0)
+    assert svg_max >= 30 and page.text_content("#votes-chart svg .target-label") == "target 30"
+    page.unroute_all(behavior="ignoreErrors")  # a refresh may be in the handler while the page closes
 
 
 def test_refresh_pauses_while_the_tab_is_hidden_and_resumes_when_shown(page: Page, server: LiveServer) -> None:
