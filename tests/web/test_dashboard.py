@@ -307,6 +307,16 @@ def test_right_token_shows_studies_and_progress_and_stays_out_of_urls_and_local_
     assert token_leaks(page, urls) == []
 
 
+def test_a_token_refused_later_signs_out_and_says_why(page: Page, server: LiveServer) -> None:
+    route_results(page, server.base)
+    sign_in(page, server.base)
+    page.route("**/api/admin/studies", lambda route: route.fulfill(status=401, json={"detail": "no"}))
+    page.wait_for_function("document.body.dataset.state === 'signin'", timeout=10_000)
+    assert "no longer accepts your token (HTTP 401)" in page.inner_text("#signin-error")
+    assert page.evaluate("sessionStorage.length") == 0 and page.is_hidden("#dashboard")
+    page.unroute_all(behavior="ignoreErrors")
+
+
 def test_hostile_study_title_is_shown_as_text(page: Page, server: LiveServer) -> None:
     route_results(page, server.base)
     sign_in(page, server.base, "#study=hostile")
@@ -350,6 +360,12 @@ def test_votes_chart_counts_and_sessions_follow_ratings_submitted_through_the_ap
         "r.cells[2].textContent, r.cells[3].textContent]])"))
     assert rows[done][:2] == ["pid-complete", "complete"]
     assert rows[partial][0] == "pid-partial" and rows[partial][2].startswith("6 / ")
+    # the results shown say they are older than the ratings, until recomputed
+    n_new = after["ratings"] - before["ratings"]
+    assert page.inner_text("#results-status").endswith(f"{n_new} new ratings since: Recompute to include them.")
+    page.click("#results-refresh")
+    page.wait_for_function("document.getElementById('results-status').textContent.startsWith('Computed at')"
+                           " && !document.getElementById('results-status').textContent.includes('new rating')")
     # the studies table follows too
     overview = {s["id"]: s for s in api(server.base, "GET", "/api/admin/studies")}
     assert column(page, "studies-table", 4)[0] == str(overview["demo"]["ratings"])

@@ -183,6 +183,7 @@ async function refreshStudy() {
   const [progress, sessions] = await Promise.all([client.progress(id), client.sessions(id)]);
   if (epoch !== state.epoch) return;
   renderProgress(progress, sessions);
+  results.noteProgress(progress.ratings);
 }
 
 /** One refresh: the study list, then the chosen study's progress. */

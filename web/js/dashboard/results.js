@@ -95,6 +95,31 @@ export class ResultsView {
     this.studyId = () => null;
     /** @type {(err: AdminError) => void} */
     this.onError = () => {};
+    /** trial ratings in the latest progress, and when the shown results were asked for */
+    /** @type {number|null} */
+    this.latestRatings = null;
+    /** @type {number|null} */
+    this.ratingsAtLoad = null;
+    this.statusText = '';
+  }
+
+  /** @param {string} text the status line, with a note when ratings arrived since the shown results */
+  setStatus(text) {
+    this.statusText = text;
+    const fresh = this.data && this.latestRatings !== null && this.ratingsAtLoad !== null
+      ? this.latestRatings - this.ratingsAtLoad : 0;
+    setText('results-status', fresh > 0
+      ? `${text} ${fresh} new rating${fresh === 1 ? '' : 's'} since: Recompute to include ${fresh === 1 ? 'it' : 'them'}.`
+      : text);
+  }
+
+  /**
+   * The progress refresh tells how many trial ratings the study has now.
+   * @param {number} ratings
+   */
+  noteProgress(ratings) {
+    this.latestRatings = ratings;
+    if (this.data) this.setStatus(this.statusText);
   }
 
   /**
@@ -136,9 +161,11 @@ export class ResultsView {
   reset() {
     this.seq++;
     this.data = null;
+    this.latestRatings = null;
+    this.ratingsAtLoad = null;
     byId('results-body').hidden = true;
     byId('results').removeAttribute('aria-busy');
-    setText('results-status', '');
+    this.setStatus('');
     byId('metric-select').replaceChildren();
     byId('scatter-chart').replaceChildren();
     for (const t of [this.mosTable, this.corrTable, this.cmpTable, this.screeningTable]) t?.setRows([]);
@@ -148,13 +175,15 @@ export class ResultsView {
   async load(id) {
     const seq = ++this.seq;
     const options = this.options();
+    const ratingsAtLoad = this.latestRatings;
     const section = byId('results');
     section.setAttribute('aria-busy', 'true');
-    setText('results-status', 'Computing the results…');
+    this.setStatus('Computing the results…');
     try {
       const data = await this.client.results(id, options);
       if (seq !== this.seq) return;
       this.data = data;
+      this.ratingsAtLoad = ratingsAtLoad;
       this.render();
     } catch (e) {
       if (seq !== this.seq) return;
@@ -162,9 +191,9 @@ export class ResultsView {
       this.data = null;
       byId('results-body').hidden = true;
       if (err instanceof AdminError && err.status === 404) {
-        setText('results-status', `Results are not available on this server (HTTP 404: ${err.message}).`);
+        this.setStatus(`Results are not available on this server (HTTP 404: ${err.message}).`);
       } else {
-        setText('results-status', `The results could not be computed: ${err.message}.`);
+        this.setStatus(`The results could not be computed: ${err.message}.`);
       }
       if (err instanceof AdminError) this.onError(err);
     } finally {
@@ -180,10 +209,10 @@ export class ResultsView {
     const rated = r.stimuli.filter((/** @type {StimulusResult} */ s) => s.n > 0).length;
     if (!r.stimuli.length || r.counts.ratings_used === 0 || rated === 0) {
       byId('results-body').hidden = true;
-      setText('results-status', 'No ratings yet: the results appear once participants have rated trials.');
+      this.setStatus('No ratings yet: the results appear once participants have rated trials.');
       return;
     }
-    setText('results-status', `Computed at ${Number.isNaN(when.getTime()) ? dateTime(r.generated_at) : clock(when)} `
+    this.setStatus(`Computed at ${Number.isNaN(when.getTime()) ? dateTime(r.generated_at) : clock(when)} `
       + `(${screening}, z-scores ${opts.zscore ? 'on' : 'off'}).`);
     byId('results-body').hidden = false;
     setText('count-observers', r.counts.observers);
