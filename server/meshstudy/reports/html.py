@@ -59,7 +59,11 @@ def _figure(a: StudyAnalysis, model: str | None, family: str | None, rows: list[
     n = len(rows)
     ncols = min(n, COLUMNS_PER_ROW)
     nrows = -(-n // ncols)
-    fig = Figure(figsize=(3.2 * ncols, 2.8 * nrows), layout="constrained")
+    width, height = 3.3 * ncols, 2.9 * nrows + 0.4
+    fig = Figure(figsize=(width, height))
+    # fixed margins (in inches): constrained layout measured every tick label and took half the report's time
+    fig.subplots_adjust(left=0.6 / width, right=1 - 0.15 / width, bottom=0.5 / height, top=1 - 0.65 / height,
+                        wspace=0.45, hspace=0.6)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     in_group = np.isin(a.os_stimulus, ids)
     for ax in axes.ravel()[n:]:
@@ -70,7 +74,14 @@ def _figure(a: StudyAnalysis, model: str | None, family: str | None, rows: list[
         if individual:
             sel = a.os_stimulus[in_group]
             xs = np.array([np.nan if value_of[int(i)] is None else value_of[int(i)] for i in sel], dtype=np.float64)
-            ax.plot(xs, a.os_score[in_group], "o", ms=3, alpha=0.35, color="#1f5fa8", label="OS")
+            # identical (metric, score) pairs are drawn once, the marker's area growing with their count:
+            # integer scores pile up, and thousands of overlapping markers would hide how many there are
+            ok = np.isfinite(xs)
+            pairs, counts = np.unique(np.column_stack([xs[ok], a.os_score[in_group][ok]]), axis=0,
+                                      return_counts=True)
+            if len(pairs):
+                ax.scatter(pairs[:, 0], pairs[:, 1], s=4 + 60 * counts / counts.max(), alpha=0.45, color="#1f5fa8",
+                           linewidths=0, label="OS")
         else:
             mos = np.array([st.mos for st in members], dtype=np.float64)
             lo = np.array([np.nan if st.ci_low is None else st.ci_low for st in members], dtype=np.float64)
