@@ -95,6 +95,8 @@ def test_auth_unknown_study_and_no_ratings(client: TestClient, study: Any) -> No
     assert all(data[k] == [] for k in ("stimuli", "screening", "correlations", "comparisons"))
     assert "no trial ratings yet" in data["notes"]
     assert client.get(f"{BASE}/demo/mos.csv", headers=admin_headers()).text.startswith("stimulus_id,")
+    page = client.get(f"{BASE}/demo/report.html", headers=admin_headers())
+    assert page.status_code == 200 and "no trial ratings yet" in page.text and "<svg" not in page.text
 
 
 def test_ratings_made_through_the_participant_api_are_analysed(client: TestClient, study: Any) -> None:
