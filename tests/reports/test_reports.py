@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from meshstudy.db.engine import Database
+from meshstudy.db.models import MetricValue
 from meshstudy.reports.html import report_html
 from meshstudy.reports.tables import (
     CORRELATION_COLUMNS,
@@ -23,7 +25,9 @@ from meshstudy.reports.tables import (
     sureal_dataset,
     sureal_json,
 )
+from meshstudy.services.analysis import AnalysisOptions, analyse
 from tests.reports.conftest import HOSTILE_TITLE, Analysed
+from tests.reports.simulate import simulate_study
 
 
 class _Tags(HTMLParser):
@@ -150,3 +154,15 @@ def test_sureal_itself_reads_the_dataset(two_models: Analysed, tmp_path: Path) -
     assert reader.num_observers == 31 and sum(reader.disvideo_is_refvideo) == 2
     scores = MosModel(reader).run_modeling()["quality_scores"]
     assert len(scores) == len(two_models.analysis.stimuli)
+
+
+def test_a_hostile_metric_name_is_escaped_in_tables_and_figures(db: Database, tmp_path: Path) -> None:
+    """Names reach the SVG text too: matplotlib must neither run them as mathtext ('$') nor emit raw markup."""
+    sim = simulate_study(db, tmp_path, models=("king",), families={"noise": 4}, metrics=("ase",))
+    with db.write() as s:
+        for sid in sim.stimulus_ids.values():
+            s.add(MetricValue(stimulus_id=sid, name="$x_<b>$", version="1", value=float(sid)))
+    page = report_html(analyse(db, "sim", AnalysisOptions(n_resamples=200)))
+    assert "$x_<b>$" not in page
+    svgs = re.findall(r"<svg\b.*?</svg>", page, re.S)
+    assert len(svgs) == 6 and all("$x_&lt;b&gt;$" in svg for svg in svgs)  # each figure has its panel

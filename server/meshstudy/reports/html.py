@@ -213,13 +213,16 @@ def report_html(a: StudyAnalysis) -> str:
         {"title": "Table 3: the ASE variants", "table": _table(a, groups, ase_variants)},
         {"title": "Spearman's rho, pooled", "table": _table(a, pooled, metrics, "spearman")},
     ]
+    import matplotlib
+
     figures = []
-    for i, (model, family) in enumerate(groups):
-        rows = [c for c in a.correlations if c.model == model and c.family == family]
-        figures.append({
-            "title": a.group_label(model, family),
-            "os": _figure(a, model, family, rows, individual=True, salt=f"os{i}"),
-            "mos": _figure(a, model, family, rows, individual=False, salt=f"mos{i}"),
-        })
+    with matplotlib.rc_context({"text.parse_math": False}):  # a '$' in a name is text, not mathtext
+        for i, (model, family) in enumerate(groups):
+            rows = [c for c in a.correlations if c.model == model and c.family == family]
+            figures.append({
+                "title": a.group_label(model, family),
+                "os": _figure(a, model, family, rows, individual=True, salt=f"os{i}"),
+                "mos": _figure(a, model, family, rows, individual=False, salt=f"mos{i}"),
+            })
     template = _ENV.from_string(_TEMPLATE)
     return template.render(a=a, tables=tables, figures=figures, f=_fmt, g=_g, ci=_ci, params=_params, ase=ASE)
