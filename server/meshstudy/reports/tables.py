@@ -14,7 +14,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from meshstudy.services.analysis import StudyAnalysis
+from meshstudy.services.analysis import ComparisonRow, CorrelationRow, StudyAnalysis
 from meshstudy.services.results import neutralise
 
 MOS_COLUMNS = (
@@ -57,20 +57,30 @@ def analysis_dict(a: StudyAnalysis) -> dict[str, Any]:
         } for st in a.stimuli],
         "screening": [{"session_id": r.session_id, "external_pid": r.external_pid, "n": r.n, "p": r.p, "q": r.q,
                        "rejected": r.rejected, "reason": r.reason} for r in a.screening],
-        "correlations": [{
-            "metric": c.metric, "version": c.version, "model": c.model, "family": c.family, "n": c.result.n,
-            "pearson": _num(c.result.pearson), "pearson_ci": _pair(c.result.pearson_ci),
-            "pearson_mapped": _num(c.result.pearson_mapped), "pearson_mapped_ci": _pair(c.result.pearson_mapped_ci),
-            "spearman": _num(c.result.spearman), "spearman_ci": _pair(c.result.spearman_ci),
-            "kendall": _num(c.result.kendall), "kendall_ci": _pair(c.result.kendall_ci),
-            "rmse_mapped": _num(c.result.rmse_mapped), "notes": list(c.result.notes),
-            "mapping": {k: _num(getattr(c.result.mapping, k)) for k in ("b1", "b2", "b3", "b4")},
-        } for c in a.correlations],
-        "comparisons": [{"metric_a": c.metric_a, "metric_b": c.metric_b, "model": c.model, "family": c.family,
-                         "n": c.n, "r_a": _num(c.r_a), "r_b": _num(c.r_b), "t": _num(c.t), "p_value": _num(c.p_value)}
-                        for c in a.comparisons],
+        "correlations": correlation_records(a.correlations),
+        "comparisons": comparison_records(a.comparisons),
         "notes": list(a.notes),
     }
+
+
+def correlation_records(correlations: Sequence[CorrelationRow]) -> list[dict[str, Any]]:
+    """The correlation rows as JSON-ready dicts (the results API's ``correlations``, plus each fit's mapping)."""
+    return [{
+        "metric": c.metric, "version": c.version, "model": c.model, "family": c.family, "n": c.result.n,
+        "pearson": _num(c.result.pearson), "pearson_ci": _pair(c.result.pearson_ci),
+        "pearson_mapped": _num(c.result.pearson_mapped), "pearson_mapped_ci": _pair(c.result.pearson_mapped_ci),
+        "spearman": _num(c.result.spearman), "spearman_ci": _pair(c.result.spearman_ci),
+        "kendall": _num(c.result.kendall), "kendall_ci": _pair(c.result.kendall_ci),
+        "rmse_mapped": _num(c.result.rmse_mapped), "notes": list(c.result.notes),
+        "mapping": {k: _num(getattr(c.result.mapping, k)) for k in ("b1", "b2", "b3", "b4")},
+    } for c in correlations]
+
+
+def comparison_records(comparisons: Sequence[ComparisonRow]) -> list[dict[str, Any]]:
+    """Williams' tests as JSON-ready dicts (the results API's ``comparisons``)."""
+    return [{"metric_a": c.metric_a, "metric_b": c.metric_b, "model": c.model, "family": c.family, "n": c.n,
+             "r_a": _num(c.r_a), "r_b": _num(c.r_b), "t": _num(c.t), "p_value": _num(c.p_value)}
+            for c in comparisons]
 
 
 def sureal_json(a: StudyAnalysis) -> str:
@@ -117,8 +127,13 @@ def mos_csv(a: StudyAnalysis) -> str:
 
 def correlations_csv(a: StudyAnalysis) -> str:
     """The correlation table: one row per metric x group (model / family empty = pooled)."""
+    return correlation_rows_csv(a.correlations)
+
+
+def correlation_rows_csv(correlations: Sequence[CorrelationRow]) -> str:
+    """:func:`correlations_csv` of any correlation rows (also ``meshstudy benchmark --format csv``)."""
     rows = []
-    for c in a.correlations:
+    for c in correlations:
         r = c.result
         row: dict[str, Any] = {"metric": c.metric, "version": c.version, "model": c.model, "family": c.family,
                                "n": r.n, "rmse_mapped": r.rmse_mapped, "notes": "; ".join(r.notes)}

@@ -17,10 +17,10 @@ import re
 import threading
 import warnings
 from collections import OrderedDict
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
-from typing import Any, Literal
+from typing import Any, Literal, Protocol, TypeVar
 
 import numpy as np
 from sqlalchemy import select
@@ -320,7 +320,7 @@ def analyse(
             metric_versions={name: chosen[name] for name in metric_names if name in values.get(sid, {})},
         ))
 
-    correlations, comparisons = _correlate(stimuli, metric_names, chosen, opts, notes, progress)
+    correlations, comparisons = correlate(stimuli, metric_names, chosen, opts, notes, progress)
     counts = {"observers": n_observers, "observers_rejected": len(rejected), "ratings_used": len(score)}
     return StudyAnalysis(
         study_id, title, now(), opts, scale, counts, stimuli, screening, correlations, comparisons,
@@ -328,12 +328,31 @@ def analyse(
     )
 
 
-def correlation_groups(stimuli: list[StimulusResult]) -> list[tuple[str | None, str | None, list[StimulusResult]]]:
+class Benchmarkable(Protocol):
+    """What the correlation tables need of a stimulus: a study's :class:`StimulusResult`, or a stimulus of an
+    existing subjective database (:class:`meshstudy.studies.subjective.RatedStimulus`, ``meshstudy benchmark``)."""
+
+    @property
+    def model(self) -> str: ...
+    @property
+    def family(self) -> str | None: ...
+    @property
+    def is_reference(self) -> bool: ...
+    @property
+    def mos(self) -> float | None: ...
+    @property
+    def metrics(self) -> dict[str, float | None]: ...
+
+
+B = TypeVar("B", bound=Benchmarkable)
+
+
+def correlation_groups(stimuli: Sequence[B]) -> list[tuple[str | None, str | None, list[B]]]:
     """The groups of rated processed stimuli (references left out): per model x family, per model pooled over
     its families (the paper's Tables 1 and 2), and pooled over models; in that order."""
     rated = [st for st in stimuli if not st.is_reference and st.mos is not None]
     models = list(dict.fromkeys(st.model for st in rated))
-    groups: list[tuple[str | None, str | None, list[StimulusResult]]] = []
+    groups: list[tuple[str | None, str | None, list[B]]] = []
     for model in models:
         mine = [st for st in rated if st.model == model]
         for family in dict.fromkeys(st.family for st in mine):
@@ -343,10 +362,13 @@ def correlation_groups(stimuli: list[StimulusResult]) -> list[tuple[str | None, 
     return groups
 
 
-def _correlate(
-    stimuli: list[StimulusResult], metric_names: list[str], chosen: dict[str, str], opts: AnalysisOptions,
+def correlate(
+    stimuli: Sequence[Benchmarkable], metric_names: list[str], chosen: dict[str, str], opts: AnalysisOptions,
     notes: list[str], progress: Callable[[int, int], None] | None,
 ) -> tuple[list[CorrelationRow], list[ComparisonRow]]:
+    """Every metric of ``metric_names`` (``chosen``: name -> version) against MOS in each of
+    :func:`correlation_groups`, and Williams' test of ASE against each other metric; what could not be computed
+    is explained in ``notes`` (appended to). ``progress(done, total)`` after each metric x group."""
     groups = correlation_groups(stimuli)
     if not metric_names:
         notes.append("no metric values stored for this study: no correlations")
