@@ -1,6 +1,8 @@
 """Metric benchmarking: correlations agree with scipy, the logistic mapping recovers a known curve,
 bootstrap intervals cover, and Williams' test detects a real difference between dependent correlations."""
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -68,3 +70,87 @@ def test_williams_test_keeps_its_size_under_the_null():
         b = mos + rng.normal(0, 1, 40)
         rejections += compare_dependent_correlations(mos, a, b).p_value < 0.05
     assert 0.01 <= rejections / runs <= 0.10
+
+
+def test_vectorised_kendall_equals_scipy_on_data_with_ties():
+    from meshstudy.stats.correlation import kendall_tau_b
+
+    rng = np.random.default_rng(11)
+    nan_cases = 0
+    for _ in range(300):
+        n = int(rng.integers(2, 45))
+        x = rng.integers(0, int(rng.integers(1, 8)), n).astype(float)  # heavy ties, sometimes all equal
+        y = np.round(rng.normal(size=n) + 0.5 * x, int(rng.integers(0, 2)))
+        ours, ref = kendall_tau_b(x, y), stats.kendalltau(x, y).statistic
+        if np.isnan(ref):
+            nan_cases += 1
+            assert np.isnan(ours)
+        else:
+            assert ours == pytest.approx(ref, abs=1e-12)
+    assert nan_cases > 0  # the all-tied case was exercised
+    x, y = rng.normal(size=200), rng.normal(size=200)
+    assert kendall_tau_b(x, y) == pytest.approx(stats.kendalltau(x, y).statistic, abs=1e-12)
+
+
+def test_logistic_jacobian_matches_finite_differences():
+    from scipy import optimize
+
+    from meshstudy.stats.correlation import _logistic, _logistic_jacobian
+
+    x = np.linspace(-2, 6, 25)
+    for p in ([0.5, 9.0, 2.0, 0.7], [9.0, 1.0, 1.0, -1.3], [1.0, 5.0, 0.0, 3.0]):
+        jac = _logistic_jacobian(x, *p)
+        for k in range(len(x)):
+            num = optimize.approx_fprime(np.array(p), lambda q, k=k: float(_logistic(x[k : k + 1], *q)[0]), 1e-7)
+            assert jac[k] == pytest.approx(num, abs=1e-5)
+
+
+def _previous_intervals(x, y, n_resamples, seed):
+    """The CIs as computed before the bootstrap was sped up: the same scipy calls in the same rng order, with
+    scipy's kendalltau per resample and the mapping refitted from each resample's own data-based start."""
+    from meshstudy.stats.correlation import _pearson, _spearman
+
+    rng = np.random.default_rng(seed)
+
+    def ci(statistic, resamples, vectorized):
+        res = stats.bootstrap((x, y), statistic, paired=True, vectorized=vectorized, n_resamples=resamples,
+                              method="percentile", rng=rng)
+        return res.confidence_interval.low, res.confidence_interval.high
+
+    def mapped_r(xs, ys):
+        return float(_pearson(fit_logistic(xs, ys, maxfev=400)(xs), ys))
+
+    return {
+        "pearson_ci": ci(_pearson, n_resamples, True),
+        "pearson_mapped_ci": ci(mapped_r, max(200, n_resamples // 10), False),
+        "spearman_ci": ci(_spearman, n_resamples, True),
+        "kendall_ci": ci(lambda a, b: stats.kendalltau(a, b).statistic, n_resamples, False),
+    }
+
+
+def test_intervals_equal_the_previous_implementation():
+    rng = np.random.default_rng(12)
+    n = 40
+    metric = np.round(rng.uniform(0, 1, n), 2)  # some tied metric values
+    mos = 1 + 8 / (1 + np.exp(-(metric - 0.5) / 0.15)) + rng.normal(0, 0.8, n)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ref = _previous_intervals(metric, mos, 600, seed=3)
+    r = benchmark_metric(metric, mos, n_resamples=600, seed=3)
+    assert r.pearson_ci == ref["pearson_ci"]
+    assert r.spearman_ci == ref["spearman_ci"]
+    assert r.kendall_ci == pytest.approx(ref["kendall_ci"], abs=1e-12)
+    # the refits start from the full-sample fit: the same optima up to the optimiser's tolerance
+    assert r.pearson_mapped_ci == pytest.approx(ref["pearson_mapped_ci"], abs=2e-3)
+
+
+def test_same_seed_same_result_and_another_seed_another_interval():
+    rng = np.random.default_rng(13)
+    metric = rng.uniform(0, 1, 30)
+    mos = 10 * metric + rng.normal(0, 1, 30)
+    a = benchmark_metric(metric, mos, n_resamples=300, seed=5)
+    b = benchmark_metric(metric, mos, n_resamples=300, seed=5)
+    c = benchmark_metric(metric, mos, n_resamples=300, seed=6)
+    assert a == b
+    assert c.kendall_ci != a.kendall_ci and c.pearson_mapped_ci != a.pearson_mapped_ci
+    assert c.kendall == a.kendall
