@@ -92,22 +92,48 @@ def test_vectorised_kendall_equals_scipy_on_data_with_ties():
     assert kendall_tau_b(x, y) == pytest.approx(stats.kendalltau(x, y).statistic, abs=1e-12)
 
 
-def test_logistic_jacobian_matches_finite_differences():
+def _curve_fit_logistic(x, y, maxfev):
+    """fit_logistic as it was, with scipy's curve_fit: the reference for the faster fit."""
     from scipy import optimize
 
-    from meshstudy.stats.correlation import _logistic, _logistic_jacobian
+    def logistic(x, b1, b2, b3, b4):
+        return LogisticMapping(b1, b2, b3, abs(b4) + 1e-300)(x)
 
-    x = np.linspace(-2, 6, 25)
-    for p in ([0.5, 9.0, 2.0, 0.7], [9.0, 1.0, 1.0, -1.3], [1.0, 5.0, 0.0, 3.0]):
-        jac = _logistic_jacobian(x, *p)
-        for k in range(len(x)):
-            num = optimize.approx_fprime(np.array(p), lambda q, k=k: float(_logistic(x[k : k + 1], *q)[0]), 1e-7)
-            assert jac[k] == pytest.approx(num, abs=1e-5)
+    spread = float(np.ptp(x)) or 1.0
+    increasing = stats.pearsonr(x, y).statistic >= 0 if np.ptp(x) > 0 and np.ptp(y) > 0 else True
+    p0 = [y.min(), y.max()] if increasing else [y.max(), y.min()]
+    p0 += [float(np.median(x)), spread / 4]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            popt, _ = optimize.curve_fit(logistic, x, y, p0=p0, maxfev=maxfev)
+        mapping = LogisticMapping(float(popt[0]), float(popt[1]), float(popt[2]), abs(float(popt[3])))
+        if np.all(np.isfinite(mapping(x))):
+            return mapping
+    except (RuntimeError, ValueError):
+        pass
+    return LogisticMapping(p0[0], p0[1], p0[2], spread * 2)
+
+
+def test_fit_logistic_equals_curve_fit_on_resamples_including_failed_fits():
+    rng = np.random.default_rng(14)
+    fallbacks = 0
+    for trial in range(6):
+        n = (12, 25, 50)[trial % 3]
+        x = rng.uniform(0, 1, n)
+        # a clear logistic, a weak relation, a steep step: fits that converge, stall and fail
+        scale, noise = ((0.15, 0.8), (0.5, 3.0), (0.01, 0.2))[trial // 2]
+        y = 1 + 8 / (1 + np.exp(-(x - 0.5) / scale)) + rng.normal(0, noise, n)
+        for i in rng.integers(0, n, (40, n)):
+            ours, ref = fit_logistic(x[i], y[i], maxfev=400), _curve_fit_logistic(x[i], y[i], 400)
+            assert ours == ref  # bit for bit
+            fallbacks += ref.b4 == (float(np.ptp(x[i])) or 1.0) * 2
+    assert fallbacks > 0  # failed fits were exercised
 
 
 def _previous_intervals(x, y, n_resamples, seed):
     """The CIs as computed before the bootstrap was sped up: the same scipy calls in the same rng order, with
-    scipy's kendalltau per resample and the mapping refitted from each resample's own data-based start."""
+    scipy's kendalltau per resample and the mapping refitted by curve_fit in each resample."""
     from meshstudy.stats.correlation import _pearson, _spearman
 
     rng = np.random.default_rng(seed)
@@ -118,7 +144,7 @@ def _previous_intervals(x, y, n_resamples, seed):
         return res.confidence_interval.low, res.confidence_interval.high
 
     def mapped_r(xs, ys):
-        return float(_pearson(fit_logistic(xs, ys, maxfev=400)(xs), ys))
+        return float(_pearson(_curve_fit_logistic(xs, ys, 400)(xs), ys))
 
     return {
         "pearson_ci": ci(_pearson, n_resamples, True),
@@ -140,8 +166,7 @@ def test_intervals_equal_the_previous_implementation():
     assert r.pearson_ci == ref["pearson_ci"]
     assert r.spearman_ci == ref["spearman_ci"]
     assert r.kendall_ci == pytest.approx(ref["kendall_ci"], abs=1e-12)
-    # the refits start from the full-sample fit: the same optima up to the optimiser's tolerance
-    assert r.pearson_mapped_ci == pytest.approx(ref["pearson_mapped_ci"], abs=2e-3)
+    assert r.pearson_mapped_ci == ref["pearson_mapped_ci"]
 
 
 def test_same_seed_same_result_and_another_seed_another_interval():

@@ -31,21 +31,39 @@ class LogisticMapping:
 
 
 def _logistic(x: np.ndarray, b1: float, b2: float, b3: float, b4: float) -> np.ndarray:
-    return LogisticMapping(b1, b2, b3, abs(b4) + 1e-300)(x)
+    """``LogisticMapping(b1, b2, b3, abs(b4) + 1e-300)(x)`` for float64 ``x``, the same operations (so the same
+    bits) without building the mapping or np.clip's overhead: the fits call it ~150 times per resample."""
+    z = -(x - b3) / (abs(b4) + 1e-300)
+    np.maximum(z, -500, out=z)
+    np.minimum(z, 500, out=z)
+    return b1 + (b2 - b1) / (1.0 + np.exp(z))
 
 
-def _logistic_jacobian(x: np.ndarray, b1: float, b2: float, b3: float, b4: float) -> np.ndarray:
-    """d _logistic / d (b1, b2, b3, b4), (k, 4): lets the bootstrap's refits skip finite differences."""
-    scale = abs(b4) + 1e-300
-    e = np.exp(np.clip(-(x - b3) / scale, -500, 500))
-    g = 1.0 / (1.0 + e)
-    dg_dz = -e * g * g
-    d = (b2 - b1) * dg_dz
-    return np.column_stack([1.0 - g, g, d / scale, d * (x - b3) / scale**2 * (1.0 if b4 >= 0 else -1.0)])
+def _least_squares(x: np.ndarray, y: np.ndarray, p0: list[float], maxfev: int) -> np.ndarray | None:
+    """The parameters ``curve_fit(_logistic, x, y, p0=p0, maxfev=maxfev)`` returns, or None where it raises
+    RuntimeError: the same call of MINPACK's lmdif (Levenberg-Marquardt, forward differences) on the same
+    residuals from the same start, hence the same iterates and result, without curve_fit's per-evaluation
+    wrappers and covariance (half the time of a bootstrap refit). ``x``, ``y``: finite float64."""
+
+    def residuals(p: np.ndarray) -> np.ndarray:
+        return _logistic(x, *p) - y
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # "maxfev reached" and the like: a failed fit
+        popt, ier = optimize.leastsq(residuals, np.atleast_1d(np.asarray(p0, dtype=np.float64)), maxfev=maxfev)
+    return popt if ier in (1, 2, 3, 4) else None
+
+
+def _increasing(x: np.ndarray, y: np.ndarray) -> bool:
+    """``stats.pearsonr(x, y).statistic >= 0`` for non-constant x and y: the sign of the centred cross product,
+    asking pearsonr itself only when r is so near 0 (1e-8) that rounding might tell the two apart."""
+    xm, ym = x - x.mean(), y - y.mean()
+    r = float(xm @ ym) / np.sqrt(float(xm @ xm) * float(ym @ ym))
+    return bool(r >= 0) if abs(r) > 1e-8 else bool(stats.pearsonr(x, y).statistic >= 0)
 
 
 def fit_logistic(x: npt.ArrayLike, y: npt.ArrayLike, *, maxfev: int = 20000) -> LogisticMapping:
-    """Least-squares logistic mapping of metric values ``x`` (k,) to MOS ``y`` (k,), via scipy's curve_fit.
+    """Least-squares logistic mapping of metric values ``x`` (k,) to MOS ``y`` (k,), as scipy's curve_fit fits it.
 
     Starts from the data's range and median; if the fit does not converge, falls back to the best linear
     mapping's direction with a wide logistic (nearly linear over the data), so a result always exists.
@@ -55,18 +73,17 @@ def fit_logistic(x: npt.ArrayLike, y: npt.ArrayLike, *, maxfev: int = 20000) -> 
     if len(xv) != len(yv) or len(xv) < 4:
         raise ValueError(f"a logistic mapping needs at least 4 (metric, MOS) pairs of equal length, got {len(xv)}")
     spread = float(np.ptp(xv)) or 1.0
-    increasing = stats.pearsonr(xv, yv).statistic >= 0 if np.ptp(xv) > 0 and np.ptp(yv) > 0 else True
+    increasing = _increasing(xv, yv) if np.ptp(xv) > 0 and np.ptp(yv) > 0 else True
     lo, hi = float(yv.min()), float(yv.max())
     p0 = [lo, hi] if increasing else [hi, lo]
     p0 += [float(np.median(xv)), spread / 4]
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", optimize.OptimizeWarning)
-            popt, _ = optimize.curve_fit(_logistic, xv, yv, p0=p0, maxfev=maxfev)
-        mapping = LogisticMapping(float(popt[0]), float(popt[1]), float(popt[2]), abs(float(popt[3])))
-        if np.all(np.isfinite(mapping(xv))):
-            return mapping
-    except (RuntimeError, ValueError):
+        popt = _least_squares(xv, yv, p0, maxfev)
+        if popt is not None:
+            mapping = LogisticMapping(float(popt[0]), float(popt[1]), float(popt[2]), abs(float(popt[3])))
+            if np.all(np.isfinite(mapping(xv))):
+                return mapping
+    except ValueError:
         pass
     return LogisticMapping(p0[0], p0[1], p0[2], spread * 2)
 
@@ -161,29 +178,6 @@ def kendall_tau_b(x: npt.ArrayLike, y: npt.ArrayLike) -> float:
     return float(_kendall_from_indices(xv, yv)(np.arange(len(xv))))
 
 
-def _mapped_r_refit(start: LogisticMapping):
-    """Pearson r after refitting the logistic mapping to one resample, started from the full sample's fit
-    (the fit the resample perturbs) with the analytic Jacobian, in about half the time of curve_fit with
-    finite differences from the resample's data-based start. Measured on 1000 resamples each of logistic data:
-    the same r within 2e-10 at k = 60; at k = 15 and 30, 4 and 2 in 1000 resamples reach a better optimum
-    (r higher by up to 0.018). 80 Jacobian evaluations are about the 400 function evaluations of a
-    finite-difference fit (5 per iteration). If the fit fails, the resample is fitted from its own start as
-    :func:`fit_logistic` does, with the same fallback."""
-    p0 = [start.b1, start.b2, start.b3, start.b4]
-
-    def mapped_r(xs: np.ndarray, ys: np.ndarray) -> float:
-        try:
-            popt, _ = optimize.curve_fit(_logistic, xs, ys, p0=p0, jac=_logistic_jacobian, maxfev=80)
-            pred = LogisticMapping(float(popt[0]), float(popt[1]), float(popt[2]), abs(float(popt[3])))(xs)
-            if np.all(np.isfinite(pred)):
-                return float(_pearson(pred, ys))
-        except (RuntimeError, ValueError):
-            pass
-        return float(_pearson(fit_logistic(xs, ys, maxfev=400)(xs), ys))
-
-    return mapped_r
-
-
 def benchmark_metric(
     metric: npt.ArrayLike, mos: npt.ArrayLike, *, n_resamples: int = 2000, seed: int = 0
 ) -> CorrelationResult:
@@ -208,12 +202,15 @@ def benchmark_metric(
     mapping = fit_logistic(x, y)
     pred = mapping(x)
 
+    def mapped_r(xs: np.ndarray, ys: np.ndarray) -> float:
+        return float(_pearson(fit_logistic(xs, ys, maxfev=400)(xs), ys))
+
     return CorrelationResult(
         n=len(x),
         pearson=float(stats.pearsonr(x, y).statistic),
         pearson_ci=_ci(_pearson, x, y, n_resamples, rng, True),
         pearson_mapped=float(_pearson(pred, y)),
-        pearson_mapped_ci=_ci(_mapped_r_refit(mapping), x, y, max(200, n_resamples // 10), rng, False),
+        pearson_mapped_ci=_ci(mapped_r, x, y, max(200, n_resamples // 10), rng, False),
         spearman=float(stats.spearmanr(x, y).statistic),
         spearman_ci=_ci(_spearman, x, y, n_resamples, rng, True),
         kendall=float(stats.kendalltau(x, y).statistic),
