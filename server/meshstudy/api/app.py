@@ -10,6 +10,7 @@ from fastapi import FastAPI
 
 from meshstudy import __version__
 from meshstudy.api import admin, errors, pages, participant, results, stimuli
+from meshstudy.api import strain as strain_api
 from meshstudy.db.engine import Database
 from meshstudy.db.migrate import is_up_to_date, upgrade
 from meshstudy.db.pg_async import open_async_pool
@@ -71,6 +72,7 @@ def create_app(settings: Settings, *, db: Database | None = None) -> FastAPI:
     app.include_router(stimuli.router)
     app.include_router(admin.router)
     app.include_router(results.router)
+    app.include_router(strain_api.router)
     app.include_router(pages.router)
 
     @app.get("/api/health", tags=["meta"])

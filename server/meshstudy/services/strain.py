@@ -1,0 +1,238 @@
+"""Where the metric sees the difference: a processed stimulus coloured by a face metric's per-face map.
+
+``strain_view(db, stimulus_id, metric)`` reads the float64 OFF masters of the stimulus and of its model's
+reference (never the float32 GLBs), computes ``Reference(...).per_face(dist, metric)`` and maps it through
+matplotlib's viridis (perceptually uniform, sampled as its 256-entry table) on ``[0, scale_max]``, where
+``scale_max`` is the 99th percentile of the finite per-face values: one degenerate or spiking face then
+saturates instead of washing the whole map out. Faces above ``scale_max`` take the top colour; faces with no
+value (degenerate in the reference) are drawn mid grey. The result (GLB bytes and a JSON summary) is cached in
+memory by (stimulus id, metric, sha256 of both master files as read now), so a second view costs a file hash.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from sqlalchemy import select
+
+from meshstudy.db.engine import Database
+from meshstudy.db.models import Model, Stimulus, Study
+from meshstudy.geometry.gltf import to_glb
+from meshstudy.geometry.io import parse_mesh
+from meshstudy.metrics import Reference
+from meshstudy.metrics.registry import all_metrics
+from meshstudy.services.errors import InvalidInputError, NotFoundError
+from meshstudy.services.studies import parsed_config
+
+COLORMAP = "viridis"
+PERCENTILE = 99.0
+HISTOGRAM_BINS = 32
+NO_VALUE_RGB = (0.5, 0.5, 0.5)
+CACHE_ENTRIES = 16
+LEGEND_STOPS = 11
+
+
+def face_metrics() -> tuple[str, ...]:
+    """Names of the metrics with a per-face form, in the registry's order (the paper's first)."""
+    return tuple(name for name, m in all_metrics().items() if m.element == "face")
+
+
+@cache
+def colormap_lut() -> np.ndarray:
+    """(256, 3) float RGB in [0, 1] of :data:`COLORMAP` (matplotlib's table, imported once)."""
+    from matplotlib import colormaps
+
+    lut = np.asarray(colormaps[COLORMAP](np.linspace(0.0, 1.0, 256)), dtype=np.float64)[:, :3]
+    lut.flags.writeable = False
+    return lut
+
+
+def face_colors(values: np.ndarray, scale_max: float) -> np.ndarray:
+    """(m, 3) RGB in [0, 1]: ``values / scale_max`` clipped to [0, 1] through the LUT; NaN -> mid grey."""
+    lut = colormap_lut()
+    finite = np.isfinite(values)
+    t = np.clip(np.where(finite, values, 0.0) / scale_max, 0.0, 1.0)
+    rgb = lut[np.rint(t * (len(lut) - 1)).astype(np.intp)]
+    rgb[~finite] = NO_VALUE_RGB
+    return rgb
+
+
+def robust_scale(values: np.ndarray) -> tuple[float, float]:
+    """(scale_max, max): the :data:`PERCENTILE` th percentile of the finite values (falling back to their
+    maximum when that is 0, and to 1 when every value is 0 or none is finite), and the true maximum."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return 1.0, float("nan")
+    top = float(finite.max())
+    scale = float(np.percentile(finite, PERCENTILE))
+    if not scale > 0:
+        scale = top if top > 0 else 1.0
+    return scale, top
+
+
+@dataclass(frozen=True)
+class StrainView:
+    """A computed view: the coloured GLB and the summary the page's legend needs (JSON-ready)."""
+
+    glb: bytes
+    summary: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class _Files:
+    stimulus: Stimulus
+    reference: Stimulus
+    model_key: str
+    rendering: dict[str, Any]
+
+
+_cache: OrderedDict[tuple[int, str, str, str], StrainView] = OrderedDict()
+_cache_lock = threading.Lock()
+_stats = {"hits": 0, "misses": 0}
+
+
+def cache_stats() -> dict[str, int]:
+    """Hits and misses of the in-memory cache since the process started (tests and benchmarks read it)."""
+    with _cache_lock:
+        return dict(_stats, entries=len(_cache))
+
+
+def clear_cache() -> None:
+    with _cache_lock:
+        _cache.clear()
+
+
+def _check_metric(metric: str) -> None:
+    names = face_metrics()
+    if metric not in names:
+        known = all_metrics().get(metric)
+        what = f"is per {known.element}" if known is not None else "is not a known metric"
+        raise InvalidInputError(
+            f"metric '{metric}' has no per-face form ({what}); the metrics with one are: {', '.join(names)}"
+        )
+
+
+def _rows(db: Database, stimulus_id: int) -> _Files:
+    with db.read() as s:
+        stim = s.get(Stimulus, stimulus_id)
+        if stim is None:
+            raise NotFoundError(f"no stimulus {stimulus_id}")
+        if stim.is_reference:
+            raise InvalidInputError(
+                f"stimulus {stimulus_id} is the reference of its model, so there is no difference to show: "
+                "choose a processed stimulus of that model"
+            )
+        ref = s.execute(select(Stimulus).where(Stimulus.model_id == stim.model_id, Stimulus.is_reference)).scalar()
+        if ref is None:
+            raise InvalidInputError(f"the model of stimulus {stimulus_id} has no reference stimulus to compare with")
+        model = s.get(Model, stim.model_id)
+        study = s.get(Study, model.study_id) if model is not None else None
+        rendering = parsed_config(study).rendering.model_dump(mode="json") if study is not None else {}
+        s.expunge(stim)
+        s.expunge(ref)
+        return _Files(stim, ref, model.key if model is not None else "", rendering)
+
+
+def _read(stim: Stimulus) -> tuple[bytes, str, Path]:
+    if not stim.master_path:
+        raise InvalidInputError(
+            f"stimulus {stim.id} has no float64 master file recorded, so its exact per-face map cannot be "
+            "computed: regenerate the study with 'meshstudy generate'"
+        )
+    path = Path(stim.master_path)
+    try:
+        data = path.read_bytes()
+    except OSError:
+        raise NotFoundError(f"the master file of stimulus {stim.id} is missing on the server: regenerate the study"
+                            ) from None
+    return data, hashlib.sha256(data).hexdigest(), path
+
+
+def _mesh(data: bytes, path: Path) -> Any:
+    return parse_mesh(data, path.suffix.lstrip(".").lower() or "off", path.name)
+
+
+def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainView:
+    """The coloured GLB and summary of ``stimulus_id`` for face metric ``metric`` (cached; see the module)."""
+    _check_metric(metric)
+    files = _rows(db, stimulus_id)
+    dist_bytes, dist_sha, dist_path = _read(files.stimulus)
+    ref_bytes, ref_sha, ref_path = _read(files.reference)
+    key = (stimulus_id, metric, dist_sha, ref_sha)
+    with _cache_lock:
+        hit = _cache.get(key)
+        if hit is not None:
+            _cache.move_to_end(key)
+            _stats["hits"] += 1
+            return hit
+        _stats["misses"] += 1
+    view = _compute(files, metric, _mesh(dist_bytes, dist_path), _mesh(ref_bytes, ref_path))
+    with _cache_lock:
+        _cache[key] = view
+        while len(_cache) > CACHE_ENTRIES:
+            _cache.popitem(last=False)
+    return view
+
+
+def _compute(files: _Files, metric: str, dist: Any, ref: Any) -> StrainView:
+    if dist.vertices.shape != ref.vertices.shape or not np.array_equal(dist.faces, ref.faces):
+        raise InvalidInputError(
+            f"stimulus {files.stimulus.id} does not conform to its reference (same vertices in the same order and "
+            "the same faces are needed for a per-face map)"
+        )
+    reference = Reference(ref.vertices, ref.faces)
+    per_face = reference.per_face(dist.vertices, metric)
+    value = reference.compute(dist.vertices, [metric])[metric]
+    scale_max, top = robust_scale(per_face)
+    glb = to_glb(dist.vertices, dist.faces, face_colors=face_colors(per_face, scale_max))
+    finite = per_face[np.isfinite(per_face)]
+    counts, edges = np.histogram(np.minimum(finite, scale_max), bins=HISTOGRAM_BINS, range=(0.0, scale_max))
+    stim = files.stimulus
+    lut = colormap_lut()
+    stops = np.linspace(0.0, 1.0, LEGEND_STOPS)
+    summary: dict[str, Any] = {
+        "stimulus_id": stim.id,
+        "reference_stimulus_id": files.reference.id,
+        "model": files.model_key,
+        "variant": stim.variant,
+        "label": stim.label,
+        "family": stim.family,
+        "distortion": stim.distortion,
+        "metric": metric,
+        "metrics": list(face_metrics()),
+        "value": _json_float(value),
+        "faces": len(per_face),
+        "faces_without_value": int(len(per_face) - len(finite)),
+        "scale": {
+            "min": 0.0,
+            "max": scale_max,
+            "normalisation": f"p{PERCENTILE:g}",
+            "description": f"colours span 0 to the {PERCENTILE:g}th percentile of the per-face values; "
+                           "faces above it take the top colour",
+            "faces_above_max": int((finite > scale_max).sum()),
+            "value_max": _json_float(top),
+            "colormap": COLORMAP,
+            "stops": [[float(t), _hex(lut[round(t * (len(lut) - 1))])] for t in stops],
+            "no_value_color": _hex(np.asarray(NO_VALUE_RGB)),
+        },
+        "histogram": {"edges": [float(e) for e in edges], "counts": [int(c) for c in counts],
+                      "note": "values above the scale's max are counted in the last bin"},
+        "rendering": files.rendering,
+    }
+    return StrainView(glb, summary)
+
+
+def _json_float(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+def _hex(rgb: np.ndarray) -> str:
+    r, g, b = (round(float(c) * 255) for c in rgb[:3])
+    return f"#{r:02x}{g:02x}{b:02x}"

@@ -1,0 +1,224 @@
+"""The strain viewer's API: a real subdivided sphere with a localised bump, coloured by per-face strain."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import trimesh
+from sqlalchemy import select
+
+from meshstudy.db.engine import Database
+from meshstudy.db.models import Stimulus
+from meshstudy.geometry.gltf import to_glb
+from meshstudy.geometry.io import off_bytes
+from meshstudy.geometry.mesh import Mesh
+from meshstudy.metrics import Reference
+from meshstudy.services import strain as strain_service
+from meshstudy.services.studies import StimulusInput, sync_study
+from meshstudy.studies.config import StudyConfig
+from tests.api._client import TestClient
+from tests.api.conftest import admin_headers
+from tests.db.factories import make_study, study_config
+
+BUMP_CENTER = np.array([0.0, 0.0, 1.0])
+BUMP_RADIUS = 0.35
+
+
+def sphere() -> tuple[np.ndarray, np.ndarray]:
+    s = trimesh.creation.icosphere(subdivisions=4)  # 2562 vertices, 5120 faces
+    return np.asarray(s.vertices, dtype=np.float64), np.asarray(s.faces, dtype=np.int64)
+
+
+def bumped(v: np.ndarray, height: float) -> np.ndarray:
+    """A smooth radial bump of ``height`` around BUMP_CENTER, zero beyond BUMP_RADIUS (a localised change)."""
+    d = np.linalg.norm(v - BUMP_CENTER, axis=1)
+    w = np.where(d < BUMP_RADIUS, np.cos(0.5 * np.pi * d / BUMP_RADIUS) ** 2, 0.0)
+    return v * (1.0 + height * w)[:, None]
+
+
+def make_strain_study(db: Database, tmp_path: Path, study_id: str = "strain") -> tuple[StudyConfig, dict[str, Any]]:
+    """A study whose stimuli have real float64 OFF masters: the sphere and two bumps (the second higher)."""
+    config = study_config(study_id, models=("ball",), variants=2)
+    v, f = sphere()
+    out = tmp_path / "stimuli" / study_id
+    out.mkdir(parents=True, exist_ok=True)
+    items, meshes = [], {}
+    for vi, variant in enumerate(["original", "noise-1", "noise-2"]):
+        verts = v if vi == 0 else bumped(v, 0.05 * vi)
+        meshes[variant] = verts
+        glb, master = to_glb(verts, f), off_bytes(Mesh(verts, f))
+        glb_path, master_path = out / f"{variant}.glb", out / f"{variant}.off"
+        glb_path.write_bytes(glb)
+        master_path.write_bytes(master)
+        items.append(StimulusInput(
+            model="ball", variant=variant, is_reference=vi == 0, glb_path=glb_path,
+            glb_sha256=hashlib.sha256(glb).hexdigest(), master_path=master_path,
+            master_sha256=hashlib.sha256(master).hexdigest(), label=f"bump {vi}" if vi else "original",
+            distortion=None if vi == 0 else "noise", distortion_version=None if vi == 0 else "1",
+            family="reference" if vi == 0 else "noise", n_vertices=len(v), n_faces=len(f),
+        ))
+    sync_study(db, config, items)
+    return config, {"faces": f, **meshes}
+
+
+@pytest.fixture
+def strain_study(db: Database, tmp_path: Path) -> dict[str, Any]:
+    strain_service.clear_cache()
+    _, meshes = make_strain_study(db, tmp_path)
+    with db.read() as s:
+        ids = {variant: sid for sid, variant in s.execute(select(Stimulus.id, Stimulus.variant)).all()}
+    return {"ids": ids, **meshes}
+
+
+def url(stimulus_id: int, what: str = "glb", metric: str | None = "ase") -> str:
+    q = "" if metric is None else f"?metric={metric}"
+    return f"/api/admin/stimuli/{stimulus_id}/strain.{what}{q}"
+
+
+def glb_faces_colors(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """(m, 3) face centroids and (m, 4) uint8 colours of a face-coloured GLB (corner 3k+c = face k)."""
+    scene = trimesh.load(io.BytesIO(data), file_type="glb", process=False)
+    mesh = next(iter(scene.geometry.values())) if isinstance(scene, trimesh.Scene) else scene
+    corners = np.asarray(mesh.vertices).reshape(-1, 3, 3)
+    colors = np.asarray(mesh.visual.vertex_colors).reshape(-1, 3, 4)
+    assert (colors == colors[:, :1]).all(), "each face has one flat colour"
+    return corners.mean(axis=1), colors[:, 0]
+
+
+def test_colours_follow_the_per_face_strain(client: TestClient, strain_study: dict[str, Any]) -> None:
+    sid = strain_study["ids"]["noise-2"]
+    r = client.get(url(sid), headers=admin_headers())
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"] == "model/gltf-binary"
+    assert r.headers["X-Strain-Normalisation"] == "p99" and r.headers["X-Strain-Colormap"] == "viridis"
+    scale_max = float(r.headers["X-Strain-Scale-Max"])
+    assert float(r.headers["X-Strain-Scale-Min"]) == 0.0
+
+    f = strain_study["faces"]
+    per_face = Reference(strain_study["original"], f).per_face(strain_study["noise-2"], "ase")
+    assert scale_max == pytest.approx(float(np.percentile(per_face, 99)), rel=1e-12)
+    centroids, colors = glb_faces_colors(r.content)
+    assert len(colors) == len(f)
+
+    # the faces with the largest strain are the displaced ones (inside the bump), those outside have none
+    top = np.argsort(per_face)[-50:]
+    assert (np.linalg.norm(centroids[top] - BUMP_CENTER, axis=1) < BUMP_RADIUS * 1.2).all()
+    outside = np.linalg.norm(strain_study["original"][f].mean(axis=1) - BUMP_CENTER, axis=1) > BUMP_RADIUS * 1.1
+    assert np.allclose(per_face[outside], 0.0)
+    lut = np.rint(strain_service.colormap_lut() * 255)
+    assert (colors[outside, :3] == lut[0]).all()  # zero strain = the bottom colour
+
+    # the colours follow the per-face values monotonically: position along the LUT sorts like the values
+    index = np.array([np.abs(lut - c[:3]).sum(axis=1).argmin() for c in colors])
+    expected = np.rint(np.clip(per_face / scale_max, 0, 1) * 255)
+    assert np.abs(index - expected).max() <= 1
+    order = np.argsort(per_face, kind="stable")
+    assert (np.diff(index[order]) >= 0).all()
+    assert len(np.unique(index)) > 10  # a ramp, not two colours (the icosphere's symmetry repeats values)
+    assert (index[per_face >= scale_max] == 255).all() and (per_face > scale_max).sum() >= 1  # p99 saturates
+
+
+def test_summary_for_the_legend(client: TestClient, strain_study: dict[str, Any]) -> None:
+    sid, ref_id = strain_study["ids"]["noise-1"], strain_study["ids"]["original"]
+    r = client.get(url(sid, "json"), headers=admin_headers())
+    assert r.status_code == 200, r.text
+    data = r.json()
+    ref = Reference(strain_study["original"], strain_study["faces"])
+    per_face = ref.per_face(strain_study["noise-1"], "ase")
+    assert data["stimulus_id"] == sid and data["reference_stimulus_id"] == ref_id
+    assert data["model"] == "ball" and data["variant"] == "noise-1" and data["label"] == "bump 1"
+    assert data["metric"] == "ase" and data["metrics"] == ["ase", "ase_projected", "ase_weighted",
+                                                            "ase_projected_weighted", "ftar"]
+    assert data["value"] == pytest.approx(ref.compute(strain_study["noise-1"], ["ase"])["ase"], rel=1e-12)
+    assert data["faces"] == len(per_face) and data["faces_without_value"] == 0
+    scale = data["scale"]
+    assert scale["max"] == pytest.approx(float(np.percentile(per_face, 99)), rel=1e-12)
+    assert scale["value_max"] == pytest.approx(float(per_face.max()), rel=1e-12)
+    assert scale["faces_above_max"] == int((per_face > scale["max"]).sum())
+    assert scale["stops"][0] == [0.0, "#440154"] and scale["stops"][-1] == [1.0, "#fde725"]  # viridis' ends
+    hist = data["histogram"]
+    assert len(hist["edges"]) == len(hist["counts"]) + 1 and sum(hist["counts"]) == len(per_face)
+    assert hist["edges"][0] == 0.0 and hist["edges"][-1] == pytest.approx(scale["max"])
+    assert hist["counts"][0] > len(per_face) // 2  # most of the sphere is untouched
+    assert "rendering" in data and "background" in data["rendering"]
+
+    # the header scale and the summary's agree; another metric gives another map
+    g = client.get(url(sid), headers=admin_headers())
+    assert float(g.headers["X-Strain-Scale-Max"]) == scale["max"]
+    ftar = client.get(url(sid, "json", "ftar"), headers=admin_headers()).json()
+    assert ftar["metric"] == "ftar" and ftar["scale"]["max"] != scale["max"]
+    # the second bump is higher: more strain
+    assert client.get(url(strain_study["ids"]["noise-2"], "json"), headers=admin_headers()).json()["value"] > \
+        data["value"]
+
+
+def test_errors(client: TestClient, strain_study: dict[str, Any]) -> None:
+    sid, ref_id = strain_study["ids"]["noise-1"], strain_study["ids"]["original"]
+    for what in ("glb", "json"):
+        r = client.get(url(sid, what))
+        assert r.status_code == 401 and "researcher token" in r.json()["detail"]
+        r = client.get(url(sid, what), headers={"Authorization": "Bearer wrong"})
+        assert r.status_code == 401
+        r = client.get(url(99999, what), headers=admin_headers())
+        assert r.status_code == 404 and r.json()["detail"] == "no stimulus 99999"
+        r = client.get(url(ref_id, what), headers=admin_headers())
+        assert r.status_code == 422 and "is the reference of its model" in r.json()["detail"]
+        for metric in ("rms", "fnvang", "nonsense"):
+            r = client.get(url(sid, what, metric), headers=admin_headers())
+            assert r.status_code == 422, r.text
+            detail = r.json()["detail"]
+            assert f"metric '{metric}' has no per-face form" in detail
+            assert "ase, ase_projected, ase_weighted, ase_projected_weighted, ftar" in detail
+        assert "per vertex" in client.get(url(sid, what, "rms"), headers=admin_headers()).json()["detail"]
+        assert "not a known metric" in client.get(url(sid, what, "nonsense"), headers=admin_headers()).json()["detail"]
+    r = client.get(url(0), headers=admin_headers())
+    assert r.status_code == 422
+
+
+def test_missing_or_absent_master(client: TestClient, db: Database, tmp_path: Path,
+                                  strain_study: dict[str, Any]) -> None:
+    make_study(db, tmp_path, "tetra")  # stimuli without masters
+    with db.read() as s:
+        no_master = s.execute(select(Stimulus.id).where(Stimulus.master_path.is_(None), ~Stimulus.is_reference)
+                              ).scalars().first()
+        master = s.execute(select(Stimulus.master_path).where(Stimulus.id == strain_study["ids"]["noise-1"])).scalar()
+    r = client.get(url(no_master), headers=admin_headers())
+    assert r.status_code == 422 and "no float64 master file" in r.json()["detail"]
+    Path(master).unlink()
+    r = client.get(url(strain_study["ids"]["noise-1"]), headers=admin_headers())
+    assert r.status_code == 404 and "master file of stimulus" in r.json()["detail"]
+
+
+def test_cache(client: TestClient, strain_study: dict[str, Any]) -> None:
+    sid = strain_study["ids"]["noise-2"]
+    before = strain_service.cache_stats()
+    t0 = time.perf_counter()
+    first = client.get(url(sid), headers=admin_headers())
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    second = client.get(url(sid), headers=admin_headers())
+    warm = time.perf_counter() - t0
+    assert first.status_code == second.status_code == 200 and first.content == second.content
+    after = strain_service.cache_stats()
+    assert after["misses"] - before["misses"] == 1 and after["hits"] - before["hits"] == 1
+    assert warm < cold
+    # the JSON of the same (stimulus, metric) is the same cache entry; another metric is a new one
+    client.get(url(sid, "json"), headers=admin_headers())
+    assert strain_service.cache_stats()["misses"] == after["misses"]
+    client.get(url(sid, "json", "ase_weighted"), headers=admin_headers())
+    assert strain_service.cache_stats()["misses"] == after["misses"] + 1
+
+    # a changed master file (same path, other bytes) is a new key: the map follows the file, not the row
+    db: Database = client.app.state.db  # type: ignore[attr-defined]
+    with db.read() as s:
+        path = s.execute(select(Stimulus.master_path).where(Stimulus.id == sid)).scalar()
+    Path(path).write_bytes(off_bytes(Mesh(bumped(strain_study["original"], 0.2), strain_study["faces"])))
+    third = client.get(url(sid), headers=admin_headers())
+    assert third.status_code == 200 and third.content != first.content
+    assert float(third.headers["X-Strain-Scale-Max"]) > float(first.headers["X-Strain-Scale-Max"])
