@@ -617,6 +617,44 @@ def test_downloads_save_the_files_the_api_serves(page: Page, server: LiveServer,
 # ---------------------------------------------------------------------------------------------------------
 # The pure helpers, run in the page's own modules.
 
+def test_a_participants_data_can_be_exported_and_deleted(page: Page, server: LiveServer) -> None:
+    """Access and erasure from the sessions table: the export is what the API serves; a dismissed confirmation
+    deletes nothing; a confirmed one deletes the session and its ratings and the table follows."""
+    pid = f"erase-{uuid.uuid4().hex[:8]}"
+    sid, rated = participate(server.base, "demo", lambda t: 4, limit=3, pid=pid)
+    assert len(rated) >= 1
+    sign_in(page, server.base, "#study=demo")
+    row = page.locator("#sessions-table tbody tr", has_text=pid)
+    row.wait_for()
+    with page.expect_download() as info:
+        row.locator("button[data-session-action='export']").click()
+    path = info.value.path()
+    assert path is not None
+    exported = json.loads(Path(path).read_bytes())
+    assert exported == api(server.base, "GET", f"/api/admin/sessions/{sid}")
+    assert exported["session"]["external"] == {"PROLIFIC_PID": pid} and len(exported["ratings"]) == 3
+    page.wait_for_function("document.getElementById('sessions-status').textContent.startsWith('Saved')")
+
+    page.once("dialog", lambda d: d.dismiss())
+    row.locator("button[data-session-action='delete']").click()
+    page.wait_for_timeout(300)
+    assert server.query("SELECT COUNT(*) FROM rating WHERE session_id = ?", sid)[0][0] == 3
+    messages: list[str] = []
+
+    def accept(dialog: Any) -> None:
+        messages.append(dialog.message)
+        dialog.accept()
+
+    page.once("dialog", accept)
+    row.locator("button[data-session-action='delete']").click()
+    page.wait_for_function("document.getElementById('sessions-status').textContent.startsWith('Deleted')")
+    assert sid in messages[0] and "cannot be undone" in messages[0]
+    assert f"Deleted session {sid} and its 3 rating(s)." == page.text_content("#sessions-status")
+    assert server.query("SELECT COUNT(*) FROM session WHERE id = ?", sid)[0][0] == 0
+    assert server.query("SELECT COUNT(*) FROM rating WHERE session_id = ?", sid)[0][0] == 0
+    page.wait_for_function(f"!document.getElementById('sessions-table').textContent.includes({json.dumps(pid)})")
+
+
 def test_chart_scales_sorting_and_file_names(page: Page, server: LiveServer) -> None:
     page.goto(f"{server.base}/web/css/dashboard.css")
     got = page.evaluate("""async () => {

@@ -248,6 +248,37 @@ document.addEventListener('visibilitychange', async () => {
 });
 
 /**
+ * A participant's data: export it (JSON, what GET /api/admin/sessions/{id} returns) or, after a confirmation
+ * naming the session, delete the session and its ratings (DELETE), then refresh the progress.
+ * @param {HTMLButtonElement} button a button of the sessions table with data-session-action and data-session-id
+ */
+async function sessionAction(button) {
+  const sid = button.dataset.sessionId ?? '';
+  const action = button.dataset.sessionAction;
+  if (!sid || !state.studyId) return;
+  const path = `/api/admin/sessions/${encodeURIComponent(sid)}`;
+  button.disabled = true;
+  try {
+    if (action === 'export') {
+      const { blob, filename } = await client.file(path, `${state.studyId}-session-${sid}.json`);
+      saveBlob(blob, filename);
+      setText('sessions-status', `Saved ${filename}.`);
+    } else if (action === 'delete') {
+      if (!window.confirm(`Delete session ${sid} and all its ratings? This cannot be undone.`)) return;
+      const done = await client.json('DELETE', path);
+      setText('sessions-status', `Deleted session ${sid} and its ${done.deleted_ratings} rating(s).`);
+      await refreshStudy();
+    }
+  } catch (e) {
+    const err = /** @type {AdminError} */ (e);
+    if (err instanceof AdminError && err.status === 401) { signOut('The server no longer accepts your token (HTTP 401). Please sign in again.'); return; }
+    setText('sessions-status', `Session ${sid}: ${err.message}.`);
+  } finally {
+    if (button.isConnected) button.disabled = false;
+  }
+}
+
+/**
  * @param {Blob} blob
  * @param {string} filename
  */
@@ -336,6 +367,10 @@ function init() {
     const action = button.dataset.action;
     if (action === 'view') void selectStudy(id).catch(reportRefreshError);
     else void setOpen(id, action === 'open', button);
+  });
+  byId('sessions-table').addEventListener('click', (ev) => {
+    const button = /** @type {HTMLElement} */ (ev.target).closest('button[data-session-action]');
+    if (button instanceof HTMLButtonElement) void sessionAction(button);
   });
   byId('downloads').addEventListener('click', (ev) => {
     const button = /** @type {HTMLElement} */ (ev.target).closest('button[data-download]');

@@ -57,6 +57,14 @@ function makeSessionsTable() {
       title: 'the highest score given to a reference shown against itself (expected near the scale minimum)',
       value: (s) => s.quality?.hidden_reference_max ?? null, render: (s) => s.quality?.hidden_reference_max ?? DASH },
     { key: 'screen', label: 'Screen', value: (s) => (s.screen ? s.screen.width * s.screen.height : null), render: screenOf },
+    // A participant's right of access and erasure: main.js handles the clicks (data-session-action).
+    { key: 'data', label: 'Data', value: () => null, title: "this participant's data: export (JSON) or delete",
+      render: (s) => el('span', { class: 'session-actions' }, [
+        el('button', { type: 'button', class: 'small', 'data-session-action': 'export', 'data-session-id': s.session_id,
+          title: `export the data of session ${s.session_id} (JSON)`, text: 'Export' }),
+        el('button', { type: 'button', class: 'small danger', 'data-session-action': 'delete',
+          'data-session-id': s.session_id, title: `delete session ${s.session_id} and its ratings`, text: 'Delete…' }),
+      ]) },
   ];
   return new SortableTable(table, columns, { key: 'started_at', dir: 1, rowKey: (s) => s.session_id });
 }
