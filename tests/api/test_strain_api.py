@@ -102,7 +102,8 @@ def test_colours_follow_the_per_face_strain(client: TestClient, strain_study: di
 
     f = strain_study["faces"]
     per_face = Reference(strain_study["original"], f).per_face(strain_study["noise-2"], "ase")
-    assert scale_max == pytest.approx(float(np.percentile(per_face, 99)), rel=1e-12)
+    assert (per_face == 0).mean() > 0.9  # a local change: p99 of all faces would be 0
+    assert scale_max == pytest.approx(float(np.percentile(per_face[per_face > 0], 99)), rel=1e-12)
     centroids, colors = glb_faces_colors(r.content)
     assert len(colors) == len(f)
 
@@ -138,7 +139,8 @@ def test_summary_for_the_legend(client: TestClient, strain_study: dict[str, Any]
     assert data["value"] == pytest.approx(ref.compute(strain_study["noise-1"], ["ase"])["ase"], rel=1e-12)
     assert data["faces"] == len(per_face) and data["faces_without_value"] == 0
     scale = data["scale"]
-    assert scale["max"] == pytest.approx(float(np.percentile(per_face, 99)), rel=1e-12)
+    assert scale["max"] == pytest.approx(float(np.percentile(per_face[per_face > 0], 99)), rel=1e-12)
+    assert scale["faces_above_zero"] == int((per_face > 0).sum())
     assert scale["value_max"] == pytest.approx(float(per_face.max()), rel=1e-12)
     assert scale["faces_above_max"] == int((per_face > scale["max"]).sum())
     assert scale["stops"][0] == [0.0, "#440154"] and scale["stops"][-1] == [1.0, "#fde725"]  # viridis' ends

@@ -3,10 +3,12 @@
 ``strain_view(db, stimulus_id, metric)`` reads the float64 OFF masters of the stimulus and of its model's
 reference (never the float32 GLBs), computes ``Reference(...).per_face(dist, metric)`` and maps it through
 matplotlib's viridis (perceptually uniform, sampled as its 256-entry table) on ``[0, scale_max]``, where
-``scale_max`` is the 99th percentile of the finite per-face values: one degenerate or spiking face then
-saturates instead of washing the whole map out. Faces above ``scale_max`` take the top colour; faces with no
-value (degenerate in the reference) are drawn mid grey. The result (GLB bytes and a JSON summary) is cached in
-memory by (stimulus id, metric, sha256 of both master files as read now), so a second view costs a file hash.
+``scale_max`` is the 99th percentile of the faces with a value above 0: one degenerate or spiking face then
+saturates instead of washing the whole map out, and a local change (a watermark in a ball: 99 % of the faces
+untouched) still spans the whole colormap over the faces it moved. Faces above ``scale_max`` take the top
+colour; faces with no value (degenerate in the reference) are drawn mid grey. The result (GLB bytes and a
+JSON summary) is cached in memory by (stimulus id, metric, sha256 of both master files as read now), so a
+second view costs reading and hashing the two files.
 """
 
 from __future__ import annotations
@@ -65,15 +67,14 @@ def face_colors(values: np.ndarray, scale_max: float) -> np.ndarray:
 
 
 def robust_scale(values: np.ndarray) -> tuple[float, float]:
-    """(scale_max, max): the :data:`PERCENTILE` th percentile of the finite values (falling back to their
-    maximum when that is 0, and to 1 when every value is 0 or none is finite), and the true maximum."""
+    """(scale_max, max): the :data:`PERCENTILE` th percentile of the finite values above 0 (1 when there are
+    none: nothing moved), and the true maximum (NaN when no value is finite)."""
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return 1.0, float("nan")
     top = float(finite.max())
-    scale = float(np.percentile(finite, PERCENTILE))
-    if not scale > 0:
-        scale = top if top > 0 else 1.0
+    positive = finite[finite > 0]
+    scale = float(np.percentile(positive, PERCENTILE)) if positive.size else 1.0
     return scale, top
 
 
@@ -214,8 +215,9 @@ def _compute(files: _Files, metric: str, dist: Any, ref: Any) -> StrainView:
             "min": 0.0,
             "max": scale_max,
             "normalisation": f"p{PERCENTILE:g}",
-            "description": f"colours span 0 to the {PERCENTILE:g}th percentile of the per-face values; "
+            "description": f"colours span 0 to the {PERCENTILE:g}th percentile of the per-face values above 0; "
                            "faces above it take the top colour",
+            "faces_above_zero": int((finite > 0).sum()),
             "faces_above_max": int((finite > scale_max).sum()),
             "value_max": _json_float(top),
             "colormap": COLORMAP,

@@ -1,0 +1,135 @@
+"""The strain viewer page in headless Chromium against the real app (`meshstudy serve` of the demo)."""
+
+from __future__ import annotations
+
+import io
+import json
+import urllib.request
+from collections.abc import Iterator
+from typing import Any
+
+import numpy as np
+import pytest
+from matplotlib.colors import rgb_to_hsv
+from PIL import Image
+from playwright.sync_api import Page
+
+from tests.web.conftest import RESEARCHER_TOKEN, LiveServer, run_live_server
+
+TOKEN_KEY = "meshstudy.researcher-token"
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LiveServer]:
+    with run_live_server(tmp_path_factory.mktemp("strain")) as live:
+        yield live
+
+
+def admin(base: str, path: str) -> Any:
+    req = urllib.request.Request(base + path, headers={"Authorization": f"Bearer {RESEARCHER_TOKEN}"})
+    with urllib.request.urlopen(req, timeout=60) as r:
+        return json.loads(r.read())
+
+
+@pytest.fixture(scope="module")
+def stimuli(server: LiveServer) -> list[dict[str, Any]]:
+    return list(admin(server.base, "/api/admin/studies/demo/progress")["stimuli"])
+
+
+def processed(stimuli: list[dict[str, Any]]) -> dict[str, Any]:
+    """The king's strong watermark: many local primitives, so the map spans the whole colormap."""
+    return next(s for s in stimuli if s["model"] == "king" and s["variant"] == "tsq-3")
+
+
+def signed_in(page: Page, token: str | None = RESEARCHER_TOKEN) -> None:
+    if token is not None:
+        page.add_init_script(f"sessionStorage.setItem({json.dumps(TOKEN_KEY)}, {json.dumps(token)})")
+
+
+def wait_drawn(page: Page, metric: str) -> None:
+    page.wait_for_selector(f"#stage[data-metric='{metric}']", timeout=30000)
+    page.wait_for_function("document.getElementById('stage').dataset.rendered !== ''")
+
+
+def halves(page: Page) -> tuple[np.ndarray, np.ndarray]:
+    img = np.asarray(Image.open(io.BytesIO(page.locator("#stage canvas").screenshot())).convert("RGB"), dtype=np.int32)
+    w = img.shape[1]
+    return img[:, : w // 2 - 6], img[:, w // 2 + 6:]
+
+
+def drawn(px: np.ndarray) -> np.ndarray:
+    """The pixels that are not the (black) background, as (k, 3)."""
+    flat = px.reshape(-1, 3)
+    return flat[flat.max(axis=1) > 24]
+
+
+def hue_bins(px: np.ndarray) -> dict[int, int]:
+    """Counts of saturated pixels per 30-degree hue bin."""
+    hsv = rgb_to_hsv(px.astype(np.float64) / 255.0)
+    keep = (hsv[:, 1] > 0.3) & (hsv[:, 2] > 0.1)
+    bins, counts = np.unique((hsv[keep, 0] * 12).astype(int) % 12, return_counts=True)
+    return {int(b): int(n) for b, n in zip(bins, counts, strict=True)}
+
+
+def test_reference_grey_beside_the_coloured_strain_map(page: Page, server: LiveServer,
+                                                       stimuli: list[dict[str, Any]]) -> None:
+    stim = processed(stimuli)
+    summary = admin(server.base, f"/api/admin/stimuli/{stim['stimulus_id']}/strain.json?metric=ase")
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.set_viewport_size({"width": 1280, "height": 800})
+    signed_in(page)
+    page.goto(f"{server.base}/web/strain.html?stimulus={stim['stimulus_id']}&metric=ase")
+    wait_drawn(page, "ase")
+
+    # the server's text as text: label, metric value, the scale on the legend
+    assert page.inner_text("#fact-variant").startswith(f"{summary['model']} / {summary['variant']}")
+    assert summary["label"] in page.inner_text("#title")
+    assert page.inner_text("#fact-value").startswith("ase = ") and page.inner_text("#fact-value") != "ase = –"
+    assert float(page.get_attribute("#legend svg", "data-max") or "nan") == summary["scale"]["max"]
+    assert page.locator("#legend svg .histogram rect").count() == len(summary["histogram"]["counts"])
+    assert "99th percentile" in page.inner_text("#legend-note")
+    options = page.eval_on_selector_all("#metric-select option", "os => os.map(o => o.value)")
+    assert options == summary["metrics"] and "ase" in options and "rms" not in options
+
+    left, right = halves(page)
+    ref_px, strain_px = drawn(left), drawn(right)
+    assert len(ref_px) > 2000 and len(strain_px) > 2000, "both meshes are on screen"
+    spread = ref_px.max(axis=1) - ref_px.min(axis=1)
+    assert spread.max() <= 8, f"the reference is grey (channels within {spread.max()})"
+    bins = hue_bins(strain_px)
+    many = {b for b, n in bins.items() if n >= 0.003 * len(strain_px)}
+    assert len(many) >= 3, f"the strain side has several hues: {bins}"
+    assert not hue_bins(ref_px)
+
+    # another metric reloads the map (and keeps the view)
+    before_right = right.copy()
+    page.select_option("#metric-select", "ftar")
+    wait_drawn(page, "ftar")
+    ftar = admin(server.base, f"/api/admin/stimuli/{stim['stimulus_id']}/strain.json?metric=ftar")
+    assert float(page.get_attribute("#legend svg", "data-max") or "nan") == ftar["scale"]["max"]
+    assert "metric=ftar" in page.url
+    left2, right2 = halves(page)
+    assert np.array_equal(left2, left), "the reference and the camera did not move"
+    assert np.abs(right2 - before_right).sum() > 0, "the map changed"
+    assert page.inner_text("#fact-value").startswith("ftar = ")
+    assert not errors
+
+
+def test_not_signed_in_and_bad_stimulus(page: Page, server: LiveServer, stimuli: list[dict[str, Any]]) -> None:
+    page.goto(f"{server.base}/web/strain.html?stimulus=1")
+    page.wait_for_selector("#status.error")
+    assert "Not signed in" in page.inner_text("#status")
+    assert page.get_attribute("#status a", "href") == "/dashboard"
+
+    signed_in(page)
+    page.goto(f"{server.base}/web/strain.html?stimulus=99999")
+    page.wait_for_selector("#status.error")
+    assert page.inner_text("#status") == "Could not show the strain map: no stimulus 99999 (HTTP 404)"
+    reference = next(s for s in stimuli if s["is_reference"])
+    page.goto(f"{server.base}/web/strain.html?stimulus={reference['stimulus_id']}")
+    page.wait_for_selector("#status.error")
+    assert "is the reference of its model" in page.inner_text("#status")
+    page.goto(f"{server.base}/web/strain.html?stimulus={processed(stimuli)['stimulus_id']}&metric=rms")
+    page.wait_for_selector("#status.error")
+    assert "has no per-face form" in page.inner_text("#status") and page.locator("#viewer-section").is_hidden()
