@@ -133,3 +133,21 @@ def test_not_signed_in_and_bad_stimulus(page: Page, server: LiveServer, stimuli:
     page.goto(f"{server.base}/web/strain.html?stimulus={processed(stimuli)['stimulus_id']}&metric=rms")
     page.wait_for_selector("#status.error")
     assert "has no per-face form" in page.inner_text("#status") and page.locator("#viewer-section").is_hidden()
+
+
+def test_dashboard_mos_table_links_each_processed_stimulus(page: Page, server: LiveServer,
+                                                           stimuli: list[dict[str, Any]]) -> None:
+    from tests.web.test_dashboard import route_results, sign_in, wait_results
+
+    route_results(page, server.base)  # the dashboard's own fake of the results contract (fast: no analysis)
+    sign_in(page, server.base, "#study=demo")
+    wait_results(page)
+    js = "rows => rows.map(r => [r.dataset.key, r.querySelector('a.strain-link')?.getAttribute('href') ?? null])"
+    hrefs = dict(page.eval_on_selector_all("#mos-table tbody tr", js))
+    link = "/web/strain.html?stimulus={}"
+    assert hrefs == {str(s["stimulus_id"]): None if s["is_reference"] else link.format(s["stimulus_id"])
+                     for s in stimuli}
+    target = processed(stimuli)
+    page.click(f"#mos-table tbody tr[data-key='{target['stimulus_id']}'] a.strain-link")
+    wait_drawn(page, "ase")  # same tab: the dashboard's sessionStorage token signs the viewer in
+    assert page.inner_text("#fact-variant").startswith(f"king / {target['variant']}")

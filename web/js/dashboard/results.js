@@ -290,6 +290,12 @@ export class ResultsView {
       columns.push({ key: `metric:${metric}`, label: metric, numeric: true, value: (s) => s.metrics?.[metric] ?? null,
         render: (s) => sig(s.metrics?.[metric]) });
     }
+    // the strain viewer (web/strain.html): where the metric sees the difference, for each processed stimulus
+    columns.push({ key: 'strain', label: 'Strain map', title: 'per-face strain beside the reference',
+      value: (s) => (s.is_reference ? null : s.stimulus_id),
+      render: (s) => (s.is_reference ? '' : el('a', { class: 'strain-link',
+        href: `/web/strain.html?stimulus=${encodeURIComponent(s.stimulus_id)}`, text: 'view',
+        'aria-label': `strain map of ${s.model} / ${s.variant}` })) });
     const key = columns.some((c) => c.key === this.mosSort.key) ? this.mosSort.key : 'model';
     this.mosTable = new SortableTable(table, columns, { key: key ?? 'model', dir: this.mosSort.dir,
       rowKey: (s) => String(s.stimulus_id) });
