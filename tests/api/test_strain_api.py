@@ -214,7 +214,12 @@ def test_cache(client: TestClient, strain_study: dict[str, Any]) -> None:
     client.get(url(sid, "json"), headers=admin_headers())
     assert strain_service.cache_stats()["misses"] == after["misses"]
     client.get(url(sid, "json", "ase_weighted"), headers=admin_headers())
-    assert strain_service.cache_stats()["misses"] == after["misses"] + 1
+    stats = strain_service.cache_stats()
+    assert stats["misses"] == after["misses"] + 1
+    assert stats["meshes"] == 2 and stats["references"] == 1  # the masters were parsed once, the reference made once
+    client.get(url(strain_study["ids"]["noise-1"], "json"), headers=admin_headers())  # a sibling: same reference
+    stats = strain_service.cache_stats()
+    assert stats["meshes"] == 3 and stats["references"] == 1
 
     # a changed master file (same path, other bytes) is a new key: the map follows the file, not the row
     db: Database = client.app.state.db  # type: ignore[attr-defined]

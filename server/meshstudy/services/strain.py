@@ -95,6 +95,11 @@ class _Files:
 
 
 _cache: OrderedDict[tuple[int, str, str, str], StrainView] = OrderedDict()
+# parsed masters and prepared references by file sha256: a metric change or a sibling stimulus of the same
+# model skips the OFF parsing (most of a cold view) and the reference's preparation
+_meshes: OrderedDict[str, Any] = OrderedDict()
+_references: OrderedDict[str, Reference] = OrderedDict()
+MESH_ENTRIES = 8
 _cache_lock = threading.Lock()
 _stats = {"hits": 0, "misses": 0}
 
@@ -102,12 +107,29 @@ _stats = {"hits": 0, "misses": 0}
 def cache_stats() -> dict[str, int]:
     """Hits and misses of the in-memory cache since the process started (tests and benchmarks read it)."""
     with _cache_lock:
-        return dict(_stats, entries=len(_cache))
+        return dict(_stats, entries=len(_cache), meshes=len(_meshes), references=len(_references))
 
 
 def clear_cache() -> None:
     with _cache_lock:
         _cache.clear()
+        _meshes.clear()
+        _references.clear()
+
+
+def _remember(store: OrderedDict[str, Any], key: str, value: Any) -> None:
+    with _cache_lock:
+        store[key] = value
+        while len(store) > MESH_ENTRIES:
+            store.popitem(last=False)
+
+
+def _recall(store: OrderedDict[str, Any], key: str) -> Any:
+    with _cache_lock:
+        value = store.get(key)
+        if value is not None:
+            store.move_to_end(key)
+        return value
 
 
 def _check_metric(metric: str) -> None:
@@ -156,8 +178,20 @@ def _read(stim: Stimulus) -> tuple[bytes, str, Path]:
     return data, hashlib.sha256(data).hexdigest(), path
 
 
-def _mesh(data: bytes, path: Path) -> Any:
-    return parse_mesh(data, path.suffix.lstrip(".").lower() or "off", path.name)
+def _mesh(data: bytes, sha: str, path: Path) -> Any:
+    mesh = _recall(_meshes, sha)
+    if mesh is None:
+        mesh = parse_mesh(data, path.suffix.lstrip(".").lower() or "off", path.name)
+        _remember(_meshes, sha, mesh)
+    return mesh
+
+
+def _reference(mesh: Any, sha: str) -> Reference:
+    ref = _recall(_references, sha)
+    if ref is None:
+        ref = Reference(mesh.vertices, mesh.faces)
+        _remember(_references, sha, ref)
+    return ref
 
 
 def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainView:
@@ -174,7 +208,8 @@ def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainVi
             _stats["hits"] += 1
             return hit
         _stats["misses"] += 1
-    view = _compute(files, metric, _mesh(dist_bytes, dist_path), _mesh(ref_bytes, ref_path))
+    ref_mesh = _mesh(ref_bytes, ref_sha, ref_path)
+    view = _compute(files, metric, _mesh(dist_bytes, dist_sha, dist_path), ref_mesh, ref_sha)
     with _cache_lock:
         _cache[key] = view
         while len(_cache) > CACHE_ENTRIES:
@@ -182,13 +217,13 @@ def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainVi
     return view
 
 
-def _compute(files: _Files, metric: str, dist: Any, ref: Any) -> StrainView:
+def _compute(files: _Files, metric: str, dist: Any, ref: Any, ref_sha: str) -> StrainView:
     if dist.vertices.shape != ref.vertices.shape or not np.array_equal(dist.faces, ref.faces):
         raise InvalidInputError(
             f"stimulus {files.stimulus.id} does not conform to its reference (same vertices in the same order and "
             "the same faces are needed for a per-face map)"
         )
-    reference = Reference(ref.vertices, ref.faces)
+    reference = _reference(ref, ref_sha)
     per_face = reference.per_face(dist.vertices, metric)
     value = reference.compute(dist.vertices, [metric])[metric]
     scale_max, top = robust_scale(per_face)
