@@ -16,7 +16,7 @@ from fastapi import APIRouter, Query
 from fastapi.responses import Response
 
 from meshstudy.api.deps import DbDep, ResearcherDep
-from meshstudy.api.schemas import DbId
+from meshstudy.api.schemas import UNPROCESSABLE, DbId
 from meshstudy.services.strain import strain_view
 
 router = APIRouter(prefix="/api/admin/stimuli/{stimulus_id}", tags=["researcher"])
@@ -24,7 +24,8 @@ router = APIRouter(prefix="/api/admin/stimuli/{stimulus_id}", tags=["researcher"
 MetricQuery = Annotated[str, Query(max_length=64, description="a metric with a per-face form (ase, ftar, ...)")]
 
 
-@router.get("/strain.glb", response_class=Response, responses={200: {"content": {"model/gltf-binary": {}}}})
+@router.get("/strain.glb", response_class=Response,
+            responses={200: {"content": {"model/gltf-binary": {}}}, **UNPROCESSABLE})
 def strain_glb(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQuery = "ase") -> Response:
     view = strain_view(db, stimulus_id, metric)
     scale = view.summary["scale"]
@@ -39,6 +40,6 @@ def strain_glb(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQue
     return Response(view.glb, media_type="model/gltf-binary", headers=headers)
 
 
-@router.get("/strain.json")
+@router.get("/strain.json", responses=UNPROCESSABLE)
 def strain_json(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQuery = "ase") -> dict[str, Any]:
     return strain_view(db, stimulus_id, metric).summary
