@@ -197,6 +197,17 @@ def test_missing_or_absent_master(client: TestClient, db: Database, tmp_path: Pa
     assert r.status_code == 404 and "master file of stimulus" in r.json()["detail"]
 
 
+def test_a_master_that_does_not_conform_is_refused(client: TestClient, db: Database,
+                                                    strain_study: dict[str, Any]) -> None:
+    sid = strain_study["ids"]["noise-1"]
+    with db.read() as s:
+        path = s.execute(select(Stimulus.master_path).where(Stimulus.id == sid)).scalar()
+    faces = strain_study["faces"][:, [0, 2, 1]]  # every face flipped: same vertices, other faces
+    Path(path).write_bytes(off_bytes(Mesh(strain_study["noise-1"], faces)))
+    r = client.get(url(sid), headers=admin_headers())
+    assert r.status_code == 422 and "does not conform to its reference" in r.json()["detail"]
+
+
 def test_cache(client: TestClient, strain_study: dict[str, Any]) -> None:
     sid = strain_study["ids"]["noise-2"]
     before = strain_service.cache_stats()

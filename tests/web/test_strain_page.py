@@ -151,3 +151,22 @@ def test_dashboard_mos_table_links_each_processed_stimulus(page: Page, server: L
     page.click(f"#mos-table tbody tr[data-key='{target['stimulus_id']}'] a.strain-link")
     wait_drawn(page, "ase")  # same tab: the dashboard's sessionStorage token signs the viewer in
     assert page.inner_text("#fact-variant").startswith(f"king / {target['variant']}")
+
+
+def test_server_strings_are_shown_as_text(page: Page, server: LiveServer, stimuli: list[dict[str, Any]]) -> None:
+    stim = processed(stimuli)
+    hostile = '<img src=x onerror="window.__xss=1"> & <b>bold</b>'
+
+    def rewrite(route: Any) -> None:
+        body = route.fetch().json()
+        body.update(label=hostile, variant="<i>v</i>", distortion="<script>window.__xss=2</script>")
+        route.fulfill(json=body)
+
+    page.route("**/strain.json*", rewrite)
+    signed_in(page)
+    page.goto(f"{server.base}/web/strain.html?stimulus={stim['stimulus_id']}")
+    wait_drawn(page, "ase")
+    assert page.inner_text("#title") == f"Strain viewer: {hostile}"
+    assert page.inner_text("#fact-variant") == "king / <i>v</i> (<script>window.__xss=2</script>)"
+    assert page.locator("#app img, #app i, #app b, header img, header b, #app script").count() == 0
+    assert page.evaluate("window.__xss") is None
