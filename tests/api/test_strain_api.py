@@ -125,6 +125,36 @@ def test_colours_follow_the_per_face_strain(client: TestClient, strain_study: di
     assert (index[per_face >= scale_max] == 255).all() and (per_face > scale_max).sum() >= 1  # p99 saturates
 
 
+def test_a_square_root_scale_spreads_the_skewed_values(client: TestClient, strain_study: dict[str, Any]) -> None:
+    """scale=sqrt: colour position sqrt(value / max), the same max; ticks and histogram bins follow the scale."""
+    sid = strain_study["ids"]["noise-2"]
+    linear = client.get(url(sid), headers=admin_headers())
+    r = client.get(url(sid) + "&scale=sqrt", headers=admin_headers())
+    assert r.status_code == 200 and r.headers["X-Strain-Transform"] == "sqrt"
+    assert linear.headers["X-Strain-Transform"] == "linear"
+    scale_max = float(r.headers["X-Strain-Scale-Max"])
+    assert scale_max == float(linear.headers["X-Strain-Scale-Max"])  # the same values, only another mapping
+    per_face = Reference(strain_study["original"], strain_study["faces"]).per_face(strain_study["noise-2"], "ase")
+    lut = np.rint(strain_service.colormap_lut() * 255)
+    _, colors = glb_faces_colors(r.content)
+    index = np.array([np.abs(lut - c[:3]).sum(axis=1).argmin() for c in colors])
+    expected = np.rint(np.sqrt(np.clip(per_face / scale_max, 0, 1)) * 255)
+    assert np.abs(index - expected).max() <= 1
+    _, linear_colors = glb_faces_colors(linear.content)
+    linear_index = np.array([np.abs(lut - c[:3]).sum(axis=1).argmin() for c in linear_colors])
+    moved = (per_face > 0) & (per_face < scale_max)
+    assert (index[moved] >= linear_index[moved]).all() and index[moved].mean() > linear_index[moved].mean() + 20
+    summary = client.get(url(sid, "json") + "&scale=sqrt", headers=admin_headers()).json()
+    assert summary["scale"]["transform"] == "sqrt" and "square-root" in summary["scale"]["description"]
+    ticks = summary["scale"]["ticks"]
+    assert ticks == [[0.0, 0.0], [0.5, pytest.approx(scale_max / 4)], [1.0, pytest.approx(scale_max)]]
+    edges = np.array(summary["histogram"]["edges"])
+    assert np.allclose(np.sqrt(edges / scale_max), np.linspace(0, 1, len(edges)))  # equal steps along the colours
+    assert sum(summary["histogram"]["counts"]) == len(per_face)
+    bad = client.get(url(sid) + "&scale=log", headers=admin_headers())
+    assert bad.status_code == 422 and "scale" in str(bad.json()["detail"])
+
+
 def test_summary_for_the_legend(client: TestClient, strain_study: dict[str, Any]) -> None:
     sid, ref_id = strain_study["ids"]["noise-1"], strain_study["ids"]["original"]
     r = client.get(url(sid, "json"), headers=admin_headers())

@@ -116,6 +116,28 @@ def test_reference_grey_beside_the_coloured_strain_map(page: Page, server: LiveS
     assert not errors
 
 
+def test_the_square_root_scale_reloads_the_map_and_its_legend(page: Page, server: LiveServer,
+                                                               stimuli: list[dict[str, Any]]) -> None:
+    stim = processed(stimuli)
+    signed_in(page)
+    page.goto(f"{server.base}/web/strain.html?stimulus={stim['stimulus_id']}&metric=ase")
+    wait_drawn(page, "ase")
+    assert page.get_attribute("#stage", "data-scale") == "linear" and not page.is_checked("#sqrt-scale")
+    _, before = halves(page)
+    page.check("#sqrt-scale")
+    page.wait_for_selector("#stage[data-scale='sqrt'][data-metric='ase']", timeout=30000)
+    page.wait_for_function("document.getElementById('stage').dataset.rendered !== ''")
+    summary = admin(server.base, f"/api/admin/stimuli/{stim['stimulus_id']}/strain.json?metric=ase&scale=sqrt")
+    middle = page.eval_on_selector_all("#legend svg text.tick", "ts => ts.map(t => t.textContent)")[1]
+    assert float(middle) == pytest.approx(summary["scale"]["max"] / 4, rel=0.01)  # max/4 sits in the middle
+    assert "scale=sqrt" in page.url and "square-root" in page.inner_text("#status")
+    _, after = halves(page)
+    assert np.abs(after - before).sum() > 0, "the map was redrawn with the other scale"
+    page.reload()  # the choice is in the address
+    page.wait_for_selector("#stage[data-scale='sqrt']", timeout=30000)
+    assert page.is_checked("#sqrt-scale")
+
+
 def test_not_signed_in_and_bad_stimulus(page: Page, server: LiveServer, stimuli: list[dict[str, Any]]) -> None:
     page.goto(f"{server.base}/web/strain.html?stimulus=1")
     page.wait_for_selector("#status.error")

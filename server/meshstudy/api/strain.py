@@ -1,8 +1,9 @@
 """Researcher API: the strain viewer's data (researcher Bearer token).
 
-``GET /api/admin/stimuli/{stimulus_id}/strain.glb?metric=ase``: the processed stimulus with per-face colours
-from the metric's per-face map against its model's reference (viridis on [0, the 99th percentile]; the scale
-is in the ``X-Strain-*`` headers). ``GET .../strain.json?metric=ase``: the summary for the page's legend (metric
+``GET /api/admin/stimuli/{stimulus_id}/strain.glb?metric=ase[&scale=sqrt]``: the processed stimulus with
+per-face colours from the metric's per-face map against its model's reference (viridis on [0, the 99th
+percentile], linear or square-root; the scale is in the ``X-Strain-*`` headers).
+``GET .../strain.json?metric=ase``: the summary for the page's legend (metric
 value, scale, colour stops, histogram). Unknown stimulus: 404; a reference stimulus or a metric without a
 per-face form: 422 with a sentence; no token: 401. Handlers are sync (CPU work on the thread pool); results are
 cached in memory (services/strain.py).
@@ -10,7 +11,7 @@ cached in memory (services/strain.py).
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query
 from fastapi.responses import Response
@@ -22,24 +23,29 @@ from meshstudy.services.strain import strain_view
 router = APIRouter(prefix="/api/admin/stimuli/{stimulus_id}", tags=["researcher"])
 
 MetricQuery = Annotated[str, Query(max_length=64, description="a metric with a per-face form (ase, ftar, ...)")]
+ScaleQuery = Annotated[Literal["linear", "sqrt"], Query(description="colour scale: linear (default) or sqrt, which "
+                                                                    "spreads the skewed per-face values of noise")]
 
 
 @router.get("/strain.glb", response_class=Response,
             responses={200: {"content": {"model/gltf-binary": {}}}, **UNPROCESSABLE})
-def strain_glb(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQuery = "ase") -> Response:
-    view = strain_view(db, stimulus_id, metric)
-    scale = view.summary["scale"]
+def strain_glb(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQuery = "ase",
+               scale: ScaleQuery = "linear") -> Response:
+    view = strain_view(db, stimulus_id, metric, scale)
+    colour_scale = view.summary["scale"]
     headers = {
         "X-Strain-Metric": metric,
-        "X-Strain-Scale-Min": repr(scale["min"]),
-        "X-Strain-Scale-Max": repr(scale["max"]),
-        "X-Strain-Normalisation": scale["normalisation"],
-        "X-Strain-Colormap": scale["colormap"],
+        "X-Strain-Scale-Min": repr(colour_scale["min"]),
+        "X-Strain-Scale-Max": repr(colour_scale["max"]),
+        "X-Strain-Normalisation": colour_scale["normalisation"],
+        "X-Strain-Colormap": colour_scale["colormap"],
+        "X-Strain-Transform": colour_scale["transform"],
         "Cache-Control": "private, no-store",
     }
     return Response(view.glb, media_type="model/gltf-binary", headers=headers)
 
 
 @router.get("/strain.json", responses=UNPROCESSABLE)
-def strain_json(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQuery = "ase") -> dict[str, Any]:
-    return strain_view(db, stimulus_id, metric).summary
+def strain_json(stimulus_id: DbId, db: DbDep, _: ResearcherDep, metric: MetricQuery = "ase",
+                scale: ScaleQuery = "linear") -> dict[str, Any]:
+    return strain_view(db, stimulus_id, metric, scale).summary

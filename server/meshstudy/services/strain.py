@@ -6,9 +6,11 @@ matplotlib's viridis (perceptually uniform, sampled as its 256-entry table) on `
 ``scale_max`` is the 99th percentile of the faces with a value above 0: one degenerate or spiking face then
 saturates instead of washing the whole map out, and a local change (a watermark in a ball: 99 % of the faces
 untouched) still spans the whole colormap over the faces it moved. Faces above ``scale_max`` take the top
-colour; faces with no value (degenerate in the reference) are drawn mid grey. The result (GLB bytes and a
-JSON summary) is cached in memory by (stimulus id, metric, sha256 of both master files as read now), so a
-second view costs reading and hashing the two files.
+colour; faces with no value (degenerate in the reference) are drawn mid grey. ``scale="sqrt"`` takes the
+square root of ``value / scale_max`` before the colormap: per-face strain under noise is so skewed that a linear
+map leaves most faces in the bottom colours; the square root spreads them while keeping the order. The result
+(GLB bytes and a JSON summary) is cached in memory by (stimulus id, metric and scale, sha256 of both master
+files as read now), so a second view costs reading and hashing the two files.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ HISTOGRAM_BINS = 32
 NO_VALUE_RGB = (0.5, 0.5, 0.5)
 CACHE_ENTRIES = 16
 LEGEND_STOPS = 11
+SCALES = ("linear", "sqrt")
 
 
 def face_metrics() -> tuple[str, ...]:
@@ -56,11 +59,23 @@ def colormap_lut() -> np.ndarray:
     return lut
 
 
-def face_colors(values: np.ndarray, scale_max: float) -> np.ndarray:
-    """(m, 3) RGB in [0, 1]: ``values / scale_max`` clipped to [0, 1] through the LUT; NaN -> mid grey."""
+def colour_position(values: np.ndarray, scale_max: float, scale: str = "linear") -> np.ndarray:
+    """Position in [0, 1] along the colormap: ``values / scale_max`` clipped, then its square root for
+    ``scale="sqrt"``; NaN stays NaN."""
+    t = np.clip(values / scale_max, 0.0, 1.0)
+    return np.sqrt(t) if scale == "sqrt" else t
+
+
+def value_at(t: np.ndarray, scale_max: float, scale: str = "linear") -> np.ndarray:
+    """The per-face value drawn at colormap position ``t`` (the inverse of :func:`colour_position`)."""
+    return scale_max * (np.square(t) if scale == "sqrt" else t)
+
+
+def face_colors(values: np.ndarray, scale_max: float, scale: str = "linear") -> np.ndarray:
+    """(m, 3) RGB in [0, 1]: :func:`colour_position` of the values through the LUT; NaN -> mid grey."""
     lut = colormap_lut()
     finite = np.isfinite(values)
-    t = np.clip(np.where(finite, values, 0.0) / scale_max, 0.0, 1.0)
+    t = colour_position(np.where(finite, values, 0.0), scale_max, scale)
     rgb = lut[np.rint(t * (len(lut) - 1)).astype(np.intp)]
     rgb[~finite] = NO_VALUE_RGB
     return rgb
@@ -194,13 +209,16 @@ def _reference(mesh: Any, sha: str) -> Reference:
     return ref
 
 
-def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainView:
-    """The coloured GLB and summary of ``stimulus_id`` for face metric ``metric`` (cached; see the module)."""
+def strain_view(db: Database, stimulus_id: int, metric: str = "ase", scale: str = "linear") -> StrainView:
+    """The coloured GLB and summary of ``stimulus_id`` for face metric ``metric`` on a ``linear`` or ``sqrt``
+    colour scale (cached; see the module)."""
     _check_metric(metric)
+    if scale not in SCALES:
+        raise InvalidInputError(f"unknown colour scale {scale!r}: use one of {', '.join(SCALES)}")
     files = _rows(db, stimulus_id)
     dist_bytes, dist_sha, dist_path = _read(files.stimulus)
     ref_bytes, ref_sha, ref_path = _read(files.reference)
-    key = (stimulus_id, metric, dist_sha, ref_sha)
+    key = (stimulus_id, f"{metric}:{scale}", dist_sha, ref_sha)
     with _cache_lock:
         hit = _cache.get(key)
         if hit is not None:
@@ -209,7 +227,7 @@ def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainVi
             return hit
         _stats["misses"] += 1
     ref_mesh = _mesh(ref_bytes, ref_sha, ref_path)
-    view = _compute(files, metric, _mesh(dist_bytes, dist_sha, dist_path), ref_mesh, ref_sha)
+    view = _compute(files, metric, _mesh(dist_bytes, dist_sha, dist_path), ref_mesh, ref_sha, scale)
     with _cache_lock:
         _cache[key] = view
         while len(_cache) > CACHE_ENTRIES:
@@ -217,7 +235,7 @@ def strain_view(db: Database, stimulus_id: int, metric: str = "ase") -> StrainVi
     return view
 
 
-def _compute(files: _Files, metric: str, dist: Any, ref: Any, ref_sha: str) -> StrainView:
+def _compute(files: _Files, metric: str, dist: Any, ref: Any, ref_sha: str, scale: str) -> StrainView:
     if dist.vertices.shape != ref.vertices.shape or not np.array_equal(dist.faces, ref.faces):
         raise InvalidInputError(
             f"stimulus {files.stimulus.id} does not conform to its reference (same vertices in the same order and "
@@ -227,9 +245,11 @@ def _compute(files: _Files, metric: str, dist: Any, ref: Any, ref_sha: str) -> S
     per_face = reference.per_face(dist.vertices, metric)
     value = reference.compute(dist.vertices, [metric])[metric]
     scale_max, top = robust_scale(per_face)
-    glb = to_glb(dist.vertices, dist.faces, face_colors=face_colors(per_face, scale_max))
+    glb = to_glb(dist.vertices, dist.faces, face_colors=face_colors(per_face, scale_max, scale))
     finite = per_face[np.isfinite(per_face)]
-    counts, edges = np.histogram(np.minimum(finite, scale_max), bins=HISTOGRAM_BINS, range=(0.0, scale_max))
+    # bins of equal width along the colormap (so each bar sits under its colour), in value units
+    edges = value_at(np.linspace(0.0, 1.0, HISTOGRAM_BINS + 1), scale_max, scale)
+    counts, edges = np.histogram(np.minimum(finite, scale_max), bins=edges)
     stim = files.stimulus
     lut = colormap_lut()
     stops = np.linspace(0.0, 1.0, LEGEND_STOPS)
@@ -250,8 +270,11 @@ def _compute(files: _Files, metric: str, dist: Any, ref: Any, ref_sha: str) -> S
             "min": 0.0,
             "max": scale_max,
             "normalisation": f"p{PERCENTILE:g}",
-            "description": f"colours span 0 to the {PERCENTILE:g}th percentile of the per-face values above 0; "
-                           "faces above it take the top colour",
+            "transform": scale,
+            "description": f"colours span 0 to the {PERCENTILE:g}th percentile of the per-face values above 0"
+                           + (" on a square-root scale" if scale == "sqrt" else "")
+                           + "; faces above it take the top colour",
+            "ticks": [[float(t), float(value_at(np.asarray(t), scale_max, scale))] for t in (0.0, 0.5, 1.0)],
             "faces_above_zero": int((finite > 0).sum()),
             "faces_above_max": int((finite > scale_max).sum()),
             "value_max": _json_float(top),

@@ -16,7 +16,8 @@ const PAD = 10;
 
 /**
  * @typedef {{min: number, max: number, normalisation: string, description: string, faces_above_max: number,
- *            value_max: (number|null), colormap: string, stops: Array<[number, string]>, no_value_color: string}} Scale
+ *            value_max: (number|null), colormap: string, stops: Array<[number, string]>, no_value_color: string,
+ *            transform?: string, ticks?: Array<[number, number]>}} Scale
  * @typedef {{edges: number[], counts: number[]}} Histogram
  */
 
@@ -42,10 +43,11 @@ export function legendSvg(scale, histogram, metric) {
       height: h.toFixed(2), fill: colour, 'data-count': String(n) },
     [svg('title', { text: `${sig(histogram.edges[i])} – ${sig(histogram.edges[i + 1])}: ${n} faces` })]);
   });
-  const ticks = [0, 0.5, 1].map((t) => {
+  // the server says which value sits at which position (a square-root scale puts max/4 in the middle)
+  const ticks = (scale.ticks ?? [0, 0.5, 1].map((t) => [t, scale.min + t * (scale.max - scale.min)])).map(([t, v]) => {
     const x = PAD + t * width;
     const anchor = t === 0 ? 'start' : t === 1 ? 'end' : 'middle';
-    const label = t === 1 ? `${sig(scale.max)} (${scale.normalisation})` : sig(scale.min + t * (scale.max - scale.min));
+    const label = t === 1 ? `${sig(scale.max)} (${scale.normalisation})` : sig(v);
     return svg('g', {}, [
       svg('line', { x1: x, x2: x, y1: BAR_Y + BAR_H, y2: BAR_Y + BAR_H + 4, stroke: '#1b1e24' }),
       svg('text', { x, y: BAR_Y + BAR_H + 16, 'text-anchor': anchor, class: 'tick', text: label }),

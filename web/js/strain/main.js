@@ -37,16 +37,16 @@ function reason(e) {
 
 /**
  * @param {URLSearchParams} params
- * @returns {{stimulus: number|null, metric: string}}
+ * @returns {{stimulus: number|null, metric: string, scale: string}}
  */
 export function parseQuery(params) {
   const raw = params.get('stimulus') ?? '';
   const stimulus = /^[1-9][0-9]{0,9}$/.test(raw) ? Number(raw) : null;
-  return { stimulus, metric: params.get('metric') || 'ase' };
+  return { stimulus, metric: params.get('metric') || 'ase', scale: params.get('scale') === 'sqrt' ? 'sqrt' : 'linear' };
 }
 
 async function start() {
-  const { stimulus, metric: firstMetric } = parseQuery(new URLSearchParams(window.location.search));
+  const { stimulus, metric: firstMetric, scale: firstScale } = parseQuery(new URLSearchParams(window.location.search));
   if (stimulus === null) {
     status('No stimulus chosen: open this page from the MOS table of the dashboard, or add ?stimulus=<id> to the address.', true);
     return;
@@ -63,6 +63,9 @@ async function start() {
   client.setToken(token);
   const base = `/api/admin/stimuli/${stimulus}`;
   const select = /** @type {HTMLSelectElement} */ (byId('metric-select'));
+  const sqrt = /** @type {HTMLInputElement} */ (byId('sqrt-scale'));
+  sqrt.checked = firstScale === 'sqrt';
+  const scaleQuery = () => (sqrt.checked ? '&scale=sqrt' : '');
   const stage = byId('stage');
   /** @type {StrainViewer|null} */
   let viewer = null;
@@ -88,24 +91,27 @@ async function start() {
   const load = async (metric, keepView) => {
     const mine = ++seq;
     select.disabled = true;
+    sqrt.disabled = true;
     status(`Computing the per-face ${metric} map…`);
     stage.dataset.metric = '';
     try {
-      const summary = await client.json('GET', `${base}/strain.json?metric=${encodeURIComponent(metric)}`);
+      const summary = await client.json('GET', `${base}/strain.json?metric=${encodeURIComponent(metric)}${scaleQuery()}`);
       if (mine !== seq) return;
       showSummary(summary, select);
       byId('viewer-section').hidden = false;
       if (!viewer) viewer = new StrainViewer(stage, normalizeRendering(summary.rendering), { fetchBuffer });
-      const strainUrl = `${base}/strain.glb?metric=${encodeURIComponent(summary.metric)}`;
+      const strainUrl = `${base}/strain.glb?metric=${encodeURIComponent(summary.metric)}${scaleQuery()}`;
       viewer.coloured = new Set([strainUrl]);
       const ok = await viewer.showKeepingView(
         { left: `/api/stimuli/${Number(summary.reference_stimulus_id)}.glb`, right: strainUrl }, keepView);
       if (!ok || mine !== seq) return;
       stage.dataset.metric = summary.metric;
+      stage.dataset.scale = summary.scale.transform ?? 'linear';
       status(`Per-face ${summary.metric} of ${summary.faces} faces; colours span 0 to ${sig(summary.scale.max)} `
-        + `(${summary.scale.normalisation}).`);
+        + `(${summary.scale.normalisation}${summary.scale.transform === 'sqrt' ? ', square-root scale' : ''}).`);
       const url = new URL(window.location.href);
       url.searchParams.set('metric', summary.metric);
+      if (sqrt.checked) url.searchParams.set('scale', 'sqrt'); else url.searchParams.delete('scale');
       window.history.replaceState(null, '', url);
     } catch (e) {
       if (mine !== seq) return;
@@ -114,11 +120,15 @@ async function start() {
       }
       status(`Could not show the strain map: ${reason(e)}`, true);
     } finally {
-      if (mine === seq) select.disabled = select.options.length === 0;
+      if (mine === seq) {
+        select.disabled = select.options.length === 0;
+        sqrt.disabled = false;
+      }
     }
   };
 
   select.addEventListener('change', () => { load(select.value, true); });
+  sqrt.addEventListener('change', () => { load(select.value || firstMetric, true); });
   await load(firstMetric, false);
 }
 
