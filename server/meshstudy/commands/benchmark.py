@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from meshstudy.commands._args import resamples
+
 FORMATS = ("table", "csv", "json")
 
 
@@ -34,7 +36,7 @@ def register(subparsers: Any) -> None:
                    help="a metric to benchmark (repeatable; default every one available)")
     p.add_argument("--format", choices=FORMATS, default="table", help="output format (default table)")
     p.add_argument("-o", "--output", type=Path, metavar="FILE", help="write to FILE instead of stdout")
-    p.add_argument("--resamples", type=int, default=2000, metavar="N",
+    p.add_argument("--resamples", type=resamples, default=2000, metavar="N",
                    help="bootstrap resamples of each interval (default 2000; seeded)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
     p.set_defaults(func=run)
@@ -95,8 +97,6 @@ def run(args: argparse.Namespace) -> int:
     if not source.exists():
         raise MeshstudyError(f"{source}: no such folder or manifest; give the folder 'meshstudy generate' wrote, "
                              "or a folder of meshes")
-    if args.resamples < 100:
-        raise MeshstudyError(f"--resamples {args.resamples}: use at least 100 bootstrap resamples")
     if source.is_file() or (source / MANIFEST_JSON).is_file():
         stimuli = from_manifest(source, args.mos)
         if args.metrics:

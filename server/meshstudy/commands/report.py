@@ -13,18 +13,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from meshstudy.commands._args import resamples
+
 FORMATS = ("html", "csv", "json", "sureal")
 PROGRESS_AFTER_S = 1.0
-
-
-def _resamples(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of bootstrap resamples, got {text!r}") from None
-    if value < 100:
-        raise argparse.ArgumentTypeError(f"use at least 100 bootstrap resamples, got {value}")
-    return value
 
 
 def register(subparsers: Any) -> None:
@@ -43,7 +35,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("--zscore", action="store_true", help="z-normalise each observer's scores before the MOS")
     p.add_argument("--table", choices=("mos", "correlations"), default="mos",
                    help="which CSV table with --format csv (default mos: MOS per stimulus)")
-    p.add_argument("--resamples", type=_resamples, default=2000, metavar="N",
+    p.add_argument("--resamples", type=resamples, default=2000, metavar="N",
                    help="bootstrap resamples of each confidence interval (default 2000; seeded)")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap (default 0)")
     p.set_defaults(func=run_report)
