@@ -24,13 +24,7 @@ from meshstudy.services.ratings import RatingInput, payload_sha256
 from meshstudy.settings import Settings
 from tests.api._client import TestClient
 from tests.api.conftest import RESEARCHER, admin_headers, rate, rating_body, start
-from tests.db.factories import db, db_url, make_study, postgres_base_url  # noqa: F401  (fixtures)
-
-
-@pytest.fixture
-def pg(db: Database) -> Database:  # noqa: F811
-    """The database of the test: a SQLite file, then PostgreSQL (the name is historical: both run)."""
-    return db
+from tests.db.factories import make_study
 
 
 def _client(database: Database, tmp_path: Path) -> TestClient:
@@ -62,15 +56,24 @@ def _rows(database: Database, session_id: str) -> list[dict[str, Any]]:
             .order_by(Rating.trial_id))]
 
 
+def _rated_once(client: TestClient) -> tuple[str, dict[str, str], list[dict[str, Any]]]:
+    """A new session whose first trial is rated with a 3 (so the fast path knows the session): its id, its
+    headers and its trials."""
+    sid, h = start(client)
+    trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
+    assert rate(client, sid, h, trials[0]["id"], rating_body(3)).status_code == 201
+    return sid, h, trials
+
+
 def _session(database: Database, session_id: str) -> ParticipantSession:
     with database.read() as s:
         return s.get_one(ParticipantSession, session_id)
 
 
-def test_new_ratings_take_one_statement_and_complete_the_session(pg: Database, tmp_path: Path,
+def test_new_ratings_take_one_statement_and_complete_the_session(db: Database, tmp_path: Path,
                                                                  general_path_fails: list[str]) -> None:
-    make_study(pg, tmp_path, phases={"questionnaire": []})  # no questionnaire: the last rating completes
-    with _client(pg, tmp_path) as client:
+    make_study(db, tmp_path, phases={"questionnaire": []})  # no questionnaire: the last rating completes
+    with _client(db, tmp_path) as client:
         assert client.app.state.fast_ratings is not None  # type: ignore[attr-defined]
         sid, h = start(client)
         trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
@@ -83,10 +86,10 @@ def test_new_ratings_take_one_statement_and_complete_the_session(pg: Database, t
         assert general_path_fails == []
         state = client.get(f"/api/sessions/{sid}", headers=h).json()
     assert state["status"] == "complete" and state["completion_code"]
-    sess = _session(pg, sid)
+    sess = _session(db, sid)
     assert (sess.n_rated, sess.n_trials, sess.status) == (len(trials), len(trials), "complete")
     assert sess.finished_at is not None
-    rows = _rows(pg, sid)
+    rows = _rows(db, sid)
     assert len(rows) == len(trials)
     for row in rows:
         body = bodies[row["trial_id"]]
@@ -106,9 +109,9 @@ def _dumped_interaction(_client: TestClient, interaction: dict[str, Any]) -> dic
     return Interaction.model_validate(interaction).model_dump(mode="json")
 
 
-def test_both_paths_store_the_same_rows(pg: Database, tmp_path: Path) -> None:
-    make_study(pg, tmp_path, phases={"questionnaire": []})
-    with _client(pg, tmp_path) as client:
+def test_both_paths_store_the_same_rows(db: Database, tmp_path: Path) -> None:
+    make_study(db, tmp_path, phases={"questionnaire": []})
+    with _client(db, tmp_path) as client:
         sid_fast, h_fast = start(client)
         sid_general, h_general = start(client)
         fast_ratings = client.app.state.fast_ratings  # type: ignore[attr-defined]
@@ -122,7 +125,7 @@ def test_both_paths_store_the_same_rows(pg: Database, tmp_path: Path) -> None:
     def comparable(sid: str) -> list[tuple[Any, ...]]:
         # as stored: the JSON text and the datetime's text form (digit runs masked: PostgreSQL drops trailing
         # zeros of the microseconds), not only what they decode to
-        with pg.engine.connect() as conn:
+        with db.engine.connect() as conn:
             rows = conn.execute(text(
                 "SELECT client_id, score, response_time_ms, payload_sha256 IS NOT NULL, CAST(interaction AS TEXT), "
                 "CAST(created_at AS TEXT) FROM rating WHERE session_id = :sid ORDER BY trial_id"), {"sid": sid}).all()
@@ -130,15 +133,15 @@ def test_both_paths_store_the_same_rows(pg: Database, tmp_path: Path) -> None:
 
     fast_rows, general_rows = comparable(sid_fast), comparable(sid_general)
     assert len(fast_rows) == 8 and fast_rows == general_rows
-    fast, general = _session(pg, sid_fast), _session(pg, sid_general)
+    fast, general = _session(db, sid_fast), _session(db, sid_general)
     for column in ("n_rated", "n_trials", "status", "questionnaire_done"):
         assert getattr(fast, column) == getattr(general, column), column
     assert fast.finished_at is not None and general.finished_at is not None
 
 
-def test_every_other_answer_comes_from_the_general_path(pg: Database, tmp_path: Path) -> None:
-    make_study(pg, tmp_path)
-    with _client(pg, tmp_path) as client:
+def test_every_other_answer_comes_from_the_general_path(db: Database, tmp_path: Path) -> None:
+    make_study(db, tmp_path)
+    with _client(db, tmp_path) as client:
         sid, h = start(client)
         other_sid, other_h = start(client)
         trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
@@ -160,50 +163,43 @@ def test_every_other_answer_comes_from_the_general_path(pg: Database, tmp_path: 
         assert rate(client, sid, h, other_trial, rating_body(5)).status_code == 404
         # and after all that, the next new rating is stored
         assert rate(client, sid, h, trials[1]["id"], rating_body(5)).status_code == 201
-    assert [r["score"] for r in _rows(pg, sid)] == [4, 5] and _rows(pg, other_sid) == []
-    assert _session(pg, sid).n_rated == 2
+    assert [r["score"] for r in _rows(db, sid)] == [4, 5] and _rows(db, other_sid) == []
+    assert _session(db, sid).n_rated == 2
 
 
-def test_a_deleted_session_is_404_even_though_it_was_remembered(pg: Database, tmp_path: Path) -> None:
-    make_study(pg, tmp_path)
-    with _client(pg, tmp_path) as client:
-        sid, h = start(client)
-        trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
-        assert rate(client, sid, h, trials[0]["id"], rating_body(3)).status_code == 201
+def test_a_deleted_session_is_404_even_though_it_was_remembered(db: Database, tmp_path: Path) -> None:
+    make_study(db, tmp_path)
+    with _client(db, tmp_path) as client:
+        sid, h, trials = _rated_once(client)
         assert client.delete(f"/api/admin/sessions/{sid}", headers=admin_headers()).status_code == 200
         assert rate(client, sid, h, trials[1]["id"], rating_body(3)).status_code == 404
-    with pg.read() as s:
+    with db.read() as s:
         assert s.scalar(select(Rating.id).where(Rating.session_id == sid)) is None
 
 
-def test_a_config_changed_by_another_process_is_noticed(pg: Database, tmp_path: Path,
-                                                         monkeypatch: pytest.MonkeyPatch) -> None:
-    make_study(pg, tmp_path)
-    with _client(pg, tmp_path) as client:
-        sid, h = start(client)
-        trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
-        assert rate(client, sid, h, trials[0]["id"], rating_body(3)).status_code == 201
+def test_a_config_changed_by_another_process_is_noticed(db: Database, tmp_path: Path) -> None:
+    make_study(db, tmp_path)
+    with _client(db, tmp_path) as client:
+        sid, h, trials = _rated_once(client)
         # another process reloads the study with a scale of 0-5: the remembered config hash is now stale
-        with pg.write() as s:
+        with db.write() as s:
             study = s.get_one(Study, "demo")
             config = dict(study.config)
             config["scale"] = {**config["scale"], "max": 5, "labels": {}}
             s.execute(update(Study).where(Study.id == "demo").values(config=config, config_sha256="f" * 64))
         assert rate(client, sid, h, trials[1]["id"], rating_body(8)).status_code == 422  # the new scale
         assert rate(client, sid, h, trials[1]["id"], rating_body(4)).status_code == 201
-    assert [r["score"] for r in _rows(pg, sid)] == [3, 4]
+    assert [r["score"] for r in _rows(db, sid)] == [3, 4]
 
 
-def test_connections_the_server_closed_are_replaced(pg: Database, tmp_path: Path,
+def test_connections_the_server_closed_are_replaced(db: Database, tmp_path: Path,
                                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    if pg.is_sqlite:
+    if db.is_sqlite:
         pytest.skip("PostgreSQL only: a SQLite connection is a file handle no server can close")
-    make_study(pg, tmp_path)
-    with _client(pg, tmp_path) as client:
-        sid, h = start(client)
-        trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
-        assert rate(client, sid, h, trials[0]["id"], rating_body(3)).status_code == 201
-        with pg.engine.connect() as conn:
+    make_study(db, tmp_path)
+    with _client(db, tmp_path) as client:
+        sid, h, trials = _rated_once(client)
+        with db.engine.connect() as conn:
             killed = conn.execute(text(
                 "SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity "
                 "WHERE application_name = 'meshstudy-ratings' AND pid <> pg_backend_pid()")).scalar()
@@ -214,20 +210,18 @@ def test_connections_the_server_closed_are_replaced(pg: Database, tmp_path: Path
         for t in trials[1:4]:
             assert rate(client, sid, h, t["id"], rating_body(4)).status_code == 201
         assert calls, "a rating on a closed connection should have gone to the general path"
-    assert len(_rows(pg, sid)) == 4 and _session(pg, sid).n_rated == 4
+    assert len(_rows(db, sid)) == 4 and _session(db, sid).n_rated == 4
 
 
-def test_authentication_is_checked_in_the_statement(pg: Database, tmp_path: Path) -> None:
+def test_authentication_is_checked_in_the_statement(db: Database, tmp_path: Path) -> None:
     """A session remembered by the fast path, whose token hash then changes, is refused (404)."""
-    make_study(pg, tmp_path)
-    with _client(pg, tmp_path) as client:
-        sid, h = start(client)
-        trials = client.get(f"/api/sessions/{sid}", headers=h).json()["trials"]
-        assert rate(client, sid, h, trials[0]["id"], rating_body(3)).status_code == 201
-        with pg.write() as s:
+    make_study(db, tmp_path)
+    with _client(db, tmp_path) as client:
+        sid, h, trials = _rated_once(client)
+        with db.write() as s:
             s.execute(update(ParticipantSession).where(ParticipantSession.id == sid)
                       .values(token_sha256=sessions.hash_token("a-new-token-0123456789")))
         assert rate(client, sid, h, trials[1]["id"], rating_body(3)).status_code == 404
         assert rate(client, sid, {"Authorization": "Bearer a-new-token-0123456789"}, trials[1]["id"],
                     rating_body(3)).status_code == 201
-    assert len(_rows(pg, sid)) == 2
+    assert len(_rows(db, sid)) == 2
